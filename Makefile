@@ -1,0 +1,34 @@
+# Set-up and the main job. `make run` and `make test` work on a fresh clone.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+OUT ?= results
+
+.PHONY: run test bench install install-test clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e .
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $@ $(VENV)/.installed
+
+install: $(VENV)/.installed
+install-test: $(VENV)/.installed-test
+
+run: install
+	MPLBACKEND=Agg $(BIN)/anklerehab run --out $(OUT)
+
+test: install-test
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 -q
+
+bench: install
+	MPLBACKEND=Agg $(BIN)/python -m bench
+
+clean:
+	rm -rf $(VENV) $(OUT)
