@@ -1,0 +1,187 @@
+"""Ligament force laws (thesis Sec. 5.2.1; spec ch5_ch6 Sec. 2), written once in CasADi.
+
+Every law is a plain function of (symbolic) scalars. Called with casadi ``SX``/``MX`` arguments it
+returns the symbolic expression, so the model can make every parameter an optimisation or
+sensitivity parameter. Called with floats / numpy arrays it evaluates the *same* expression through a
+cached ``casadi.Function`` (broadcast over arrays with ``Function.map``) and returns floats / numpy
+arrays. There is no second numpy copy of the physics.
+
+Units: forces in N, lengths in m, strains dimensionless, damping c2 in N s/m, times in s.
+"""
+from __future__ import annotations
+
+import functools
+import inspect
+
+import casadi as ca
+import numpy as np
+
+F_THRES_DEFAULT = 500.0   # N, (5.2): "close to the largest ligament failure load in [115]" [THESIS]
+LAMBDA1_DEFAULT = 0.75    # parallel-spring share (5.7), same for all ligaments [THESIS]
+# [ASSUMPTION, spec ch5 2.3] reference strain at which c2 is fitted to the relaxation time. Not in the
+# thesis; 5 % is mid-range of physiological ligament strain. Configurable.
+EPS_REF_DEFAULT = 0.05
+RELAXATION_TIME_DEFAULT = 1.0  # s, [ASSUMPTION, spec ch5 2.3] tau ~ 1 s
+
+_SYMBOLIC = (ca.SX, ca.MX)
+
+
+# --------------------------------------------------------------------------------------------------
+# numeric/symbolic dispatch
+# --------------------------------------------------------------------------------------------------
+def casadi_law(*static: str):
+    """Decorator: make a CasADi expression builder callable with numbers too.
+
+    ``static`` names keyword arguments that select the expression (strings, flags); they are part of
+    the cache key and are never symbolic. All other arguments are scalars.
+    """
+
+    def deco(builder):
+        sig = inspect.signature(builder)
+        numeric_names = [n for n in sig.parameters if n not in static]
+
+        @functools.lru_cache(maxsize=None)
+        def _function(static_items):
+            syms = [ca.SX.sym(n) for n in numeric_names]
+            out = builder(**dict(zip(numeric_names, syms)), **dict(static_items))
+            outs = list(out) if isinstance(out, tuple) else [out]
+            return ca.Function(builder.__name__, syms, outs, numeric_names,
+                               [f"o{i}" for i in range(len(outs))]), isinstance(out, tuple)
+
+        @functools.lru_cache(maxsize=64)
+        def _mapped(static_items, n):
+            return _function(static_items)[0].map(n)
+
+        @functools.wraps(builder)
+        def wrapper(*args, **kwargs):
+            bound = sig.bind(*args, **kwargs)
+            bound.apply_defaults()
+            vals = bound.arguments
+            static_items = tuple((k, vals[k]) for k in static)
+            nums = [vals[n] for n in numeric_names]
+            if any(isinstance(v, _SYMBOLIC) for v in nums):
+                return builder(**vals)
+            fun, is_tuple = _function(static_items)
+            arrs = np.broadcast_arrays(*[np.asarray(v, dtype=float) for v in nums])
+            shape = arrs[0].shape
+            n = int(np.prod(shape)) if shape else 1
+            if n == 1:
+                res = fun(*[float(a.reshape(-1)[0]) for a in arrs])
+            else:
+                res = _mapped(static_items, n)(*[a.reshape(1, -1) for a in arrs])
+            res = res if isinstance(res, tuple) else (res,)
+            outs = [float(r) if not shape else np.asarray(r).reshape(shape) for r in res]
+            return tuple(outs) if is_tuple else outs[0]
+
+        wrapper.builder = builder       # the raw expression builder (for tests / introspection)
+        wrapper.function = lambda **st: _function(tuple((k, st.get(k, sig.parameters[k].default))
+                                                        for k in static))[0]
+        return wrapper
+
+    return deco
+
+
+# --------------------------------------------------------------------------------------------------
+# elastic law (5.1)-(5.3)
+# --------------------------------------------------------------------------------------------------
+@casadi_law()
+def eps_crit(A, B, F_thres=F_THRES_DEFAULT):
+    """(5.3) strain at which the exponential reaches F_thres: (1/B) ln(F_thres/A + 1)."""
+    return ca.log(F_thres / A + 1.0) / B
+
+
+@casadi_law()
+def elastic_force(eps, A, B, F_thres=F_THRES_DEFAULT):
+    """(5.2) tension-only exponential force-strain law with a C1 linear cap above eps_crit [N].
+
+    0 for eps < 0; A (e^{B eps} - 1) up to eps_crit; F_thres + B (F_thres + A)(eps - eps_crit) above.
+    The exp argument is clamped to [0, eps_crit] so that the unused branch of ``if_else`` can never
+    overflow to inf/NaN (CasADi evaluates both branches, also in derivatives); the clamp at 0 also
+    gives the zero branch for eps < 0.
+    """
+    ec = eps_crit.builder(A, B, F_thres)
+    e_exp = ca.fmin(ca.fmax(eps, 0.0), ec)
+    f_exp = A * (ca.exp(B * e_exp) - 1.0)
+    f_lin = F_thres + B * (F_thres + A) * (eps - ec)
+    return ca.if_else(eps >= ec, f_lin, f_exp)
+
+
+@casadi_law("mode")
+def steady_state_tension(eps, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT,
+                         mode="lambda1"):
+    """Steady-state ("ignoring the dynamic components") ligament tension [N].
+
+    mode="lambda1" (default): f1 = lambda1 F_lig(eps), the relaxed force of the one-state model.
+    mode="full": F_lig(eps). [ASSUMPTION, spec ch5 2.2 / Sec. 10 #11: the thesis does not say which
+    one Sec. 6.2/6.3/Ch. 9 used; record the mode with results.]
+    """
+    if mode == "lambda1":
+        return lambda1 * elastic_force.builder(eps, A, B, F_thres)
+    if mode == "full":
+        return elastic_force.builder(eps, A, B, F_thres)
+    raise ValueError(f"steady_state_tension: mode={mode!r}; allowed 'lambda1' or 'full'")
+
+
+# --------------------------------------------------------------------------------------------------
+# one-state viscoelastic model (5.4)-(5.8)
+# --------------------------------------------------------------------------------------------------
+@casadi_law()
+def parallel_spring_force(delta1, l0, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT):
+    """(5.7) f1(delta1) = lambda1 F_lig(delta1 / l0); delta1 = l - l0 [m]."""
+    return lambda1 * elastic_force.builder(delta1 / l0, A, B, F_thres)
+
+
+@casadi_law()
+def serial_spring_force(delta2, l0, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT):
+    """(5.8) f2(delta2) = (1 - lambda1) F_lig(delta2 / l0) (lambda2 = 1 - lambda1)."""
+    return (1.0 - lambda1) * elastic_force.builder(delta2 / l0, A, B, F_thres)
+
+
+@casadi_law()
+def viscoelastic_force(delta1, delta2, l0, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT):
+    """(5.4) total ligament force f_tot = f1(delta1) + f2(delta2) [N].
+
+    delta1 = l - l0 (current path length minus rest length), delta2 = the state (serial spring
+    elongation). A fast stretch from rest (delta2 = delta1) gives F_lig(eps) (5.2); after relaxation
+    (delta2 -> 0) it gives lambda1 F_lig(eps).
+    """
+    return (parallel_spring_force.builder(delta1, l0, A, B, lambda1, F_thres)
+            + serial_spring_force.builder(delta2, l0, A, B, lambda1, F_thres))
+
+
+@casadi_law("symmetric")
+def delta2_rate(delta1_rate, delta2, l0, A, B, lambda1, c2, F_thres=F_THRES_DEFAULT,
+                symmetric=False):
+    """(5.6) state equation d(delta2)/dt = d(delta1)/dt - f2(delta2) / c2 [m/s].
+
+    As printed (symmetric=False): f2 = 0 for delta2 < 0, so a negative delta2 (left after the
+    ligament shortened) does NOT relax back to 0; there delta2_dot = delta1_dot (spec ch5 2.2,
+    Sec. 10 #19). This is a property of the thesis equations, kept on purpose.
+
+    symmetric=True [ASSUMPTION, optional variant, not in the thesis]: the damper relaxes negative
+    delta2 too, with the odd extension -f2(-delta2) of the serial spring in the damper term only
+    (the force (5.4) stays tension-only). Same time constant near delta2 = 0 from both sides.
+    """
+    f2 = serial_spring_force.builder(delta2, l0, A, B, lambda1, F_thres)
+    if symmetric:
+        f2 = f2 - serial_spring_force.builder(-delta2, l0, A, B, lambda1, F_thres)
+    return delta1_rate - f2 / c2
+
+
+@casadi_law()
+def c2_from_relaxation_time(tau, l0, A, B, lambda1=LAMBDA1_DEFAULT, eps_ref=EPS_REF_DEFAULT):
+    """Damping c2 [N s/m] giving relaxation time tau [s] at strain eps_ref [ASSUMPTION, spec ch5 2.3].
+
+    Linearising (5.6) at constant delta1 around delta2 = eps_ref l0 gives the time constant
+    tau = c2 / (d f2 / d delta2), with d f2/d delta2 = lambda2 A B e^{B eps_ref} / l0 (exponential
+    branch, eps_ref < eps_crit), hence c2 = tau lambda2 A B e^{B eps_ref} / l0. The thesis gives no
+    c2; tau ~ 1 s (RELAXATION_TIME_DEFAULT) and eps_ref = 5 % are assumptions.
+    """
+    return tau * (1.0 - lambda1) * A * B * ca.exp(B * eps_ref) / l0
+
+
+__all__ = [
+    "F_THRES_DEFAULT", "LAMBDA1_DEFAULT", "EPS_REF_DEFAULT", "RELAXATION_TIME_DEFAULT",
+    "casadi_law", "eps_crit", "elastic_force", "steady_state_tension", "parallel_spring_force",
+    "serial_spring_force", "viscoelastic_force", "delta2_rate", "c2_from_relaxation_time",
+]
