@@ -1,0 +1,151 @@
+"""Exports of an exercise plan: OpenSim ``.mot`` (IK coordinates, degrees) and ``.sto`` (v3
+states table, radians), ROS 2 ``trajectory_msgs/JointTrajectory`` YAML, and CSV. Every file is
+written atomically (anklerehab.io), so a failure leaves no partial file.
+
+Coordinates follow OpenSim/myo-sim: ``ankle_angle_<s> = -theta_a`` (dorsiflexion positive) and
+``subtalar_angle_<s> = +theta_s`` (docs/design.md).
+"""
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import yaml
+
+from anklerehab import __version__
+from anklerehab.errors import AnkleRehabError
+from anklerehab.io import write_text_atomic
+
+FORMATS = ("mot", "sto", "ros2", "csv")
+
+
+def _side_suffix(plan) -> str:
+    return "r" if plan.get("side", "right") == "right" else "l"
+
+
+def opensim_coordinates(plan):
+    """(names, values rad (n x 2), speeds rad/s (n x 2)) in OpenSim's coordinate convention."""
+    s = _side_suffix(plan)
+    q = np.asarray(plan["trajectory"]["q_rad"], float)
+    qd = np.asarray(plan["trajectory"]["qdot_rad_s"], float)
+    sign = np.array([-1.0, 1.0])
+    return [f"ankle_angle_{s}", f"subtalar_angle_{s}"], q * sign, qd * sign
+
+
+def _table(header_lines, columns, rows) -> str:
+    out = io.StringIO()
+    for line in header_lines:
+        out.write(line + "\n")
+    out.write("endheader\n")
+    out.write("\t".join(columns) + "\n")
+    for r in rows:
+        out.write("\t".join(repr(float(v)) for v in r) + "\n")
+    return out.getvalue()
+
+
+def mot_text(plan) -> str:
+    """OpenSim IK motion file (the ``Coordinates`` / version 1 header, degrees)."""
+    names, q, _ = opensim_coordinates(plan)
+    t = np.asarray(plan["trajectory"]["time_s"], float)
+    rows = np.column_stack([t, np.degrees(q)])
+    header = ["Coordinates", "version=1", f"nRows={rows.shape[0]}", f"nColumns={rows.shape[1]}", "inDegrees=yes"]
+    return _table(header, ["time", *names], rows)
+
+
+def sto_text(plan) -> str:
+    """OpenSim storage v3 table of coordinate values and speeds (radians), named by component path
+    as Moco states are, plus the actuator lengths."""
+    names, q, qd = opensim_coordinates(plan)
+    s = _side_suffix(plan)
+    joints = [f"ankle_{s}", f"subtalar_{s}"]
+    t = np.asarray(plan["trajectory"]["time_s"], float)
+    L = np.asarray(plan["trajectory"]["actuator_lengths_m"], float)
+    cols = ["time"]
+    cols += [f"/jointset/{j}/{c}/value" for j, c in zip(joints, names)]
+    cols += [f"/jointset/{j}/{c}/speed" for j, c in zip(joints, names)]
+    cols += [f"/robot/{a}/length" for a in plan["actuator_names"]]
+    rows = np.column_stack([t, q, qd, L])
+    header = [
+        f"anklerehab exercise plan {plan['content_sha256'][:12]}",
+        "inDegrees=no",
+        f"num_states={2 * len(names)}",
+        f"anklerehab_version={__version__}",
+        "DataType=double",
+        "version=3",
+        "OpenSimVersion=4.6",
+    ]
+    return _table(header, cols, rows)
+
+
+def _duration(t: float) -> dict:
+    ns_total = int(round(t * 1e9))
+    return {"sec": ns_total // 1_000_000_000, "nanosec": ns_total % 1_000_000_000}
+
+
+def ros2_trajectory(plan, joints: str = "actuators") -> dict:
+    """``trajectory_msgs/JointTrajectory`` as a dict: the four actuators (positions in m, the
+    robot's joints) by default, or the two ankle angles (``joints='ankle'``, rad)."""
+    tr = plan["trajectory"]
+    if joints == "actuators":
+        names = list(plan["actuator_names"])
+        pos, vel = tr["actuator_lengths_m"], tr["actuator_velocities_m_s"]
+    elif joints == "ankle":
+        names = list(plan["joint_names"])
+        pos, vel = tr["q_rad"], tr["qdot_rad_s"]
+    else:
+        raise AnkleRehabError(f"ros2 export: joints = {joints!r}, expected 'actuators' or 'ankle'")
+    points = [
+        {"positions": [float(v) for v in p], "velocities": [float(v) for v in w], "accelerations": [],
+         "effort": [], "time_from_start": _duration(t)}
+        for p, w, t in zip(pos, vel, tr["time_s"])
+    ]
+    return {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "joint_names": names, "points": points}
+
+
+def ros2_text(plan, joints: str = "actuators") -> str:
+    return yaml.safe_dump(ros2_trajectory(plan, joints), sort_keys=False, default_flow_style=None, width=1000)
+
+
+def csv_text(plan) -> str:
+    tr = plan["trajectory"]
+    cols = ["time_s", "theta_a_rad", "theta_s_rad", "theta_a_dot_rad_s", "theta_s_dot_rad_s",
+            "foot_euler_x_rad", "foot_euler_y_rad", "foot_euler_z_rad",
+            "platform_euler_x_rad", "platform_euler_y_rad", "platform_euler_z_rad"]
+    cols += [f"{a}_length_m" for a in plan["actuator_names"]]
+    cols += [f"{a}_velocity_m_s" for a in plan["actuator_names"]]
+    data = np.column_stack([tr["time_s"], tr["q_rad"], tr["qdot_rad_s"], tr["foot_euler_xyz_rad"],
+                            tr["platform_euler_xyz_rad"], tr["actuator_lengths_m"], tr["actuator_velocities_m_s"]])
+    out = io.StringIO()
+    w = csv.writer(out, lineterminator="\n")
+    w.writerow(cols)
+    for r in data:
+        w.writerow([repr(float(v)) for v in r])
+    return out.getvalue()
+
+
+def export_plan(plan: Mapping, fmt: str, path) -> Path:
+    """Write ``plan`` in format ``fmt`` (mot, sto, ros2, csv) to ``path`` atomically."""
+    makers = {"mot": mot_text, "sto": sto_text, "ros2": ros2_text, "csv": csv_text}
+    if fmt not in makers:
+        raise AnkleRehabError(f"export: format = {fmt!r}, allowed: {', '.join(FORMATS)}")
+    text = makers[fmt](plan)
+    write_text_atomic(path, text)
+    return Path(path)
+
+
+def read_table(path):
+    """Independent reader of the .mot/.sto files written here: (header dict, column names, n x m)."""
+    header = {}
+    lines = Path(path).read_text().splitlines()
+    k = 0
+    while lines[k].strip() != "endheader":
+        if "=" in lines[k]:
+            key, val = lines[k].split("=", 1)
+            header[key.strip()] = val.strip()
+        k += 1
+    cols = lines[k + 1].split("\t")
+    data = np.array([[float(v) for v in ln.split("\t")] for ln in lines[k + 2:] if ln.strip()])
+    return header, cols, data

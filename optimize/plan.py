@@ -1,0 +1,451 @@
+"""Versioned exercise plans: the trajectory a robot executes, with units and provenance.
+
+A plan is plain JSON data (a dict) with
+
+- ``schema`` / ``version``: ``anklerehab.exercise_plan`` / 1;
+- ``trajectory``: samples at the robot's control period (default 3 ms, the outer impedance loop of
+  thesis Ch 8) of the joint angles q = (theta_a, theta_s) and their rates, the foot's XYZ Euler
+  angles and rates, the platform's XYZ Euler angles, and the actuator lengths and velocities from
+  the platform's inverse kinematics;
+- ``impedance_schedule``: robot stiffness and damping per segment;
+- ``limits``: the limits it was planned under;
+- ``provenance``: package version, model data hash, weights, solver statistics;
+- ``content_sha256``: a hash of everything else, so an edited plan is refused on loading.
+
+SI units and radians throughout; ``units`` names the unit of every channel.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+import casadi as ca
+import jsonschema
+import numpy as np
+
+from anklerehab import __version__
+from anklerehab.errors import AnkleRehabError, DataFileError
+from anklerehab.io import write_json_atomic
+
+PLAN_SCHEMA_NAME = "anklerehab.exercise_plan"
+PLAN_VERSION = 1
+DEFAULT_CONTROL_PERIOD_S = 0.003  # thesis Ch 8: outer impedance loop at 3 ms
+# thesis Ch 8.5 task-space impedance (isotropic): K_d = 10 Nm/rad, B_d = 2 Nms/rad
+DEFAULT_STIFFNESS_NM_PER_RAD = 10.0
+DEFAULT_DAMPING_NMS_PER_RAD = 2.0
+IK_TOLERANCE_M = 1e-6
+
+UNITS = {
+    "time_s": "s",
+    "q_rad": "rad",
+    "qdot_rad_s": "rad/s",
+    "foot_euler_xyz_rad": "rad",
+    "foot_euler_xyz_rate_rad_s": "rad/s",
+    "platform_euler_xyz_rad": "rad",
+    "actuator_lengths_m": "m",
+    "actuator_velocities_m_s": "m/s",
+    "stiffness": "Nm/rad",
+    "damping": "Nms/rad",
+}
+
+_num = {"type": "number"}
+_vec = {"type": "array", "items": _num}
+
+
+def _rows(width: int | None = None) -> dict:
+    row = {"type": "array", "items": _num}
+    if width is not None:
+        row.update(minItems=width, maxItems=width)
+    return {"type": "array", "items": row, "minItems": 2}
+
+
+PLAN_SCHEMA = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "anklerehab exercise plan",
+    "type": "object",
+    "required": ["schema", "version", "units", "side", "exercise", "control_period_s", "joint_names",
+                 "actuator_names", "trajectory", "impedance_schedule", "limits", "provenance", "content_sha256"],
+    "properties": {
+        "schema": {"const": PLAN_SCHEMA_NAME},
+        "version": {"type": "integer", "minimum": 1},
+        "units": {"type": "object", "additionalProperties": {"type": "string"}},
+        "side": {"enum": ["right", "left"]},
+        "exercise": {
+            "type": "object",
+            "required": ["type", "method"],
+            "properties": {"type": {"type": "string"}, "method": {"type": "string"}},
+        },
+        "control_period_s": {"type": "number", "exclusiveMinimum": 0},
+        "joint_names": {"type": "array", "items": {"type": "string"}, "minItems": 2, "maxItems": 2},
+        "actuator_names": {"type": "array", "items": {"type": "string"}, "minItems": 1},
+        "trajectory": {
+            "type": "object",
+            "required": ["time_s", "q_rad", "qdot_rad_s", "foot_euler_xyz_rad", "foot_euler_xyz_rate_rad_s",
+                         "platform_euler_xyz_rad", "actuator_lengths_m", "actuator_velocities_m_s"],
+            "properties": {
+                "time_s": {"type": "array", "items": _num, "minItems": 2},
+                "q_rad": _rows(2),
+                "qdot_rad_s": _rows(2),
+                "foot_euler_xyz_rad": _rows(3),
+                "foot_euler_xyz_rate_rad_s": _rows(3),
+                "platform_euler_xyz_rad": _rows(3),
+                "actuator_lengths_m": _rows(),
+                "actuator_velocities_m_s": _rows(),
+            },
+        },
+        "impedance_schedule": {
+            "type": "array",
+            "minItems": 1,
+            "items": {
+                "type": "object",
+                "required": ["t_start_s", "t_end_s", "stiffness_Nm_per_rad", "damping_Nms_per_rad"],
+                "properties": {
+                    "t_start_s": _num,
+                    "t_end_s": _num,
+                    "stiffness_Nm_per_rad": {"type": "array", "items": {"type": "array", "items": _num, "minItems": 3, "maxItems": 3}, "minItems": 3, "maxItems": 3},
+                    "damping_Nms_per_rad": {"type": "array", "items": {"type": "array", "items": _num, "minItems": 3, "maxItems": 3}, "minItems": 3, "maxItems": 3},
+                },
+            },
+        },
+        "limits": {
+            "type": "object",
+            "required": ["q_lower_rad", "q_upper_rad"],
+            "properties": {"q_lower_rad": {**_vec, "minItems": 2, "maxItems": 2},
+                           "q_upper_rad": {**_vec, "minItems": 2, "maxItems": 2}},
+        },
+        "provenance": {
+            "type": "object",
+            "required": ["package_version", "model_data_sha256", "weights", "solver"],
+            "properties": {
+                "package_version": {"type": "string"},
+                "model_data_sha256": {"type": "string"},
+                "weights": {"type": "object", "additionalProperties": _num},
+                "solver": {"type": "object"},
+            },
+        },
+        "content_sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"},
+    },
+}
+
+
+# --- conventions -------------------------------------------------------------------------------
+def euler_xyz_from_R(R):
+    """XYZ intrinsic Euler angles (R = Rx Ry Rz, design.md) from a rotation matrix; works on
+    numpy arrays and casadi expressions alike."""
+    y = ca.asin(ca.fmin(ca.fmax(R[0, 2], -1.0), 1.0))
+    x = ca.atan2(-R[1, 2], R[2, 2])
+    z = ca.atan2(-R[0, 1], R[0, 0])
+    return ca.vertcat(x, y, z)
+
+
+def model_data_hash(model) -> str:
+    """A hash of the data defining a model: its parameter names and values, ranges, side, axes and
+    interaction point. Two models with the same hash give the same statics."""
+    if getattr(model, "data_hash", None):
+        return str(model.data_hash)
+    h = hashlib.sha256()
+    h.update(repr(tuple(model.param_names)).encode())
+    for name in ("p_nominal", "q_lower", "q_upper", "x_E0"):
+        v = getattr(model, name, None)
+        if v is not None:
+            h.update(np.ascontiguousarray(np.asarray(v, dtype=float)).tobytes())
+    h.update(str(getattr(model, "side", "right")).encode())
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class FootKinematics:
+    """q -> foot XYZ Euler angles and d(Euler)/dq, from the model's ``f_foot_rotation``."""
+
+    f: ca.Function
+
+    @classmethod
+    def from_model(cls, model) -> "FootKinematics":
+        q = ca.SX.sym("q", 2)
+        e = euler_xyz_from_R(model.f_foot_rotation(q))
+        return cls(ca.Function("foot_euler", [q], [e, ca.jacobian(e, q)]))
+
+    def __call__(self, q: np.ndarray, qdot: np.ndarray):
+        n = q.shape[0]
+        e, J = self.f.map(n)(q.T)
+        e = np.asarray(e).T
+        J = np.asarray(J).reshape(3, n, 2).transpose(1, 0, 2)  # map stacks the 3x2 blocks side by side
+        return e, np.einsum("nij,nj->ni", J, qdot)
+
+
+class PlatformKinematics:
+    """What a plan needs from the platform: actuator lengths and the Jacobian (dl/dΘ) at XYZ Euler
+    angles Θ. Adapts ``robot_interface.platform`` or any object with ``lengths(Θ)``/``jacobian(Θ)``."""
+
+    def __init__(self, lengths: Callable, jacobian: Callable, n_links: int, names: Sequence[str] | None = None,
+                 length_range: tuple[float, float] | None = None, source: str = ""):
+        self._lengths, self._jacobian = lengths, jacobian
+        self.n_links = int(n_links)
+        self.names = tuple(names) if names else tuple(f"actuator_{i + 1}" for i in range(self.n_links))
+        self.length_range = length_range
+        self.source = source
+
+    def lengths(self, euler) -> np.ndarray:
+        return np.asarray(self._lengths(np.asarray(euler, float)), dtype=float).reshape(-1)
+
+    def jacobian(self, euler) -> np.ndarray:
+        return np.asarray(self._jacobian(np.asarray(euler, float)), dtype=float).reshape(self.n_links, 3)
+
+
+def default_platform() -> PlatformKinematics:
+    """The platform of ``robot_interface.platform`` (data/platform.yaml)."""
+    try:
+        from robot_interface import platform as rp  # noqa: PLC0415
+    except ImportError as exc:
+        raise AnkleRehabError(f"platform kinematics (robot_interface.platform) not available: {exc}") from None
+    plat = rp.load_platform()
+    lim = getattr(plat, "length_limits", None) or (getattr(plat, "length_min", None), getattr(plat, "length_max", None))
+
+    def lengths(e):
+        out = rp.inverse_kinematics(plat, e) if hasattr(rp, "inverse_kinematics") else plat.inverse_kinematics(e)
+        return out.lengths if hasattr(out, "lengths") else (out[1] if isinstance(out, tuple) else out)
+
+    def jac(e):
+        return rp.jacobian(plat, e) if hasattr(rp, "jacobian") else plat.jacobian(e)
+
+    n = len(lengths(np.zeros(3)))
+    rng = tuple(float(v) for v in lim) if lim and None not in lim else None
+    return PlatformKinematics(lengths, jac, n, length_range=rng, source="robot_interface.platform")
+
+
+# --- building ------------------------------------------------------------------------------------
+def resample(t_knots, q_knots, qdot_knots, period: float):
+    """Cubic Hermite resampling of (t, q, q̇) knots onto a uniform grid of the given period. When
+    the duration is not a whole number of periods the motion is slowed by the factor that makes it
+    one (less than one period longer), so every sample interval is exactly ``period``."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    t_knots = np.asarray(t_knots, float)
+    T = t_knots[-1] - t_knots[0]
+    if not T > 0 or period <= 0:
+        raise AnkleRehabError(f"resample: duration {T:g} s and control period {period:g} s must be positive")
+    n = max(int(math.ceil(T / period - 1e-9)), 1)
+    scale = n * period / T
+    sp = CubicHermiteSpline(t_knots - t_knots[0], np.asarray(q_knots, float), np.asarray(qdot_knots, float), axis=0)
+    t = np.arange(n + 1) * period
+    tk = np.minimum(t / scale, T)
+    return t, sp(tk), sp(tk, 1) / scale
+
+
+def impedance_schedule(boundaries_s: Sequence[float], stiffness=DEFAULT_STIFFNESS_NM_PER_RAD,
+                       damping=DEFAULT_DAMPING_NMS_PER_RAD) -> list[dict]:
+    """One entry per segment between consecutive boundary times; stiffness and damping are scalars
+    (isotropic), 3x3 matrices, or one of those per segment."""
+    segs = []
+    b = list(boundaries_s)
+    for k in range(len(b) - 1):
+        K = stiffness[k] if isinstance(stiffness, (list, tuple)) else stiffness
+        D = damping[k] if isinstance(damping, (list, tuple)) else damping
+        K = np.eye(3) * K if np.ndim(K) == 0 else np.asarray(K, float)
+        D = np.eye(3) * D if np.ndim(D) == 0 else np.asarray(D, float)
+        segs.append({"t_start_s": float(b[k]), "t_end_s": float(b[k + 1]),
+                     "stiffness_Nm_per_rad": K.tolist(), "damping_Nms_per_rad": D.tolist()})
+    return segs
+
+
+def build_plan(t, q, qdot, *, model, platform: PlatformKinematics, exercise: Mapping, limits: Mapping,
+               weights: Mapping[str, float], solver: Mapping, control_period_s: float = DEFAULT_CONTROL_PERIOD_S,
+               impedance: list[dict] | None = None, extra_provenance: Mapping | None = None) -> dict:
+    """Assemble a plan from a trajectory already sampled at ``control_period_s``."""
+    t = np.asarray(t, float)
+    q = np.asarray(q, float).reshape(-1, 2)
+    qdot = np.asarray(qdot, float).reshape(-1, 2)
+    if not (t.shape[0] == q.shape[0] == qdot.shape[0]) or t.shape[0] < 2:
+        raise AnkleRehabError(f"plan: time, q and qdot must have the same number (>= 2) of samples, got "
+                              f"{t.shape[0]}, {q.shape[0]}, {qdot.shape[0]}")
+    foot = FootKinematics.from_model(model)
+    e, edot = foot(q, qdot)
+    # the foot is strapped to the platform, whose base frame coincides with G at neutral
+    e_plat = e
+    L = np.stack([platform.lengths(ei) for ei in e_plat])
+    Ldot = np.stack([platform.jacobian(ei) @ edi for ei, edi in zip(e_plat, edot)])
+    lim = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for k, v in limits.items()}
+    lim.setdefault("q_lower_rad", np.asarray(model.q_lower, float).tolist())
+    lim.setdefault("q_upper_rad", np.asarray(model.q_upper, float).tolist())
+    if platform.length_range is not None:
+        lim.setdefault("actuator_length_range_m", list(platform.length_range))
+    plan = {
+        "schema": PLAN_SCHEMA_NAME,
+        "version": PLAN_VERSION,
+        "units": dict(UNITS),
+        "side": getattr(model, "side", "right"),
+        "exercise": dict(exercise),
+        "control_period_s": float(control_period_s),
+        "joint_names": ["theta_a", "theta_s"],
+        "actuator_names": list(platform.names),
+        "trajectory": {
+            "time_s": t.tolist(),
+            "q_rad": q.tolist(),
+            "qdot_rad_s": qdot.tolist(),
+            "foot_euler_xyz_rad": e.tolist(),
+            "foot_euler_xyz_rate_rad_s": edot.tolist(),
+            "platform_euler_xyz_rad": e_plat.tolist(),
+            "actuator_lengths_m": L.tolist(),
+            "actuator_velocities_m_s": Ldot.tolist(),
+        },
+        "impedance_schedule": impedance if impedance is not None else impedance_schedule([t[0], t[-1]]),
+        "limits": lim,
+        "provenance": {
+            "package_version": __version__,
+            "model_data_sha256": model_data_hash(model),
+            "platform_source": platform.source,
+            "weights": {k: float(v) for k, v in weights.items()},
+            "solver": _plain(solver),
+            **({k: _plain(v) for k, v in extra_provenance.items()} if extra_provenance else {}),
+        },
+    }
+    plan["content_sha256"] = content_hash(plan)
+    check_consistency(plan, "plan", platform=platform)
+    return plan
+
+
+def _plain(obj):
+    """Solver statistics and the like as JSON-safe plain data."""
+    if isinstance(obj, Mapping):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return str(obj)
+    if obj is None or isinstance(obj, (str, int, float, bool)):
+        return obj
+    return str(obj)
+
+
+def content_hash(plan: Mapping) -> str:
+    body = {k: v for k, v in plan.items() if k != "content_sha256"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+# --- saving and loading --------------------------------------------------------------------------
+def save_plan(plan: Mapping, path) -> Path:
+    """Write a plan atomically (after re-checking its hash, so nothing inconsistent is written)."""
+    if plan.get("content_sha256") != content_hash(plan):
+        raise AnkleRehabError("plan: content hash does not match its content; refusing to write it")
+    write_json_atomic(path, plan)
+    return Path(path)
+
+
+def load_plan(path, platform: PlatformKinematics | None = None) -> dict:
+    """Read and check a plan: JSON, schema name and version, JSON schema, content hash, then
+    consistency (time, sizes, limits, rates, actuator lengths against IK when a platform is given)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DataFileError(f"{path}: cannot read plan ({exc.strerror})") from None
+    try:
+        plan = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DataFileError(f"{path}: not a complete JSON document (truncated or corrupt?): {exc.msg} "
+                            f"at line {exc.lineno}") from None
+    return validate_plan(plan, str(path), platform=platform)
+
+
+def validate_plan(plan, where: str = "plan", platform: PlatformKinematics | None = None) -> dict:
+    if not isinstance(plan, dict):
+        raise DataFileError(f"{where}: expected a JSON object, got {type(plan).__name__}")
+    if plan.get("schema") != PLAN_SCHEMA_NAME:
+        raise DataFileError(f"{where}: field 'schema' = {plan.get('schema')!r}, expected {PLAN_SCHEMA_NAME!r}")
+    version = plan.get("version")
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise DataFileError(f"{where}: field 'version' = {version!r} is not an integer")
+    if version > PLAN_VERSION:
+        raise DataFileError(f"{where}: plan version {version} is newer than this anklerehab ({__version__}) "
+                            f"supports (versions 1..{PLAN_VERSION}); upgrade anklerehab")
+    try:
+        jsonschema.validate(plan, PLAN_SCHEMA)
+    except jsonschema.ValidationError as exc:
+        field = "/".join(str(p) for p in exc.absolute_path) or "(top level)"
+        raise DataFileError(f"{where}: field '{field}': {exc.message}") from None
+    if plan["content_sha256"] != content_hash(plan):
+        raise DataFileError(f"{where}: content hash mismatch: the plan was edited after it was exported "
+                            f"(field 'content_sha256'); re-plan instead of editing")
+    check_consistency(plan, where, platform=platform)
+    return plan
+
+
+def check_consistency(plan: Mapping, where: str = "plan", platform: PlatformKinematics | None = None) -> None:
+    tr = plan["trajectory"]
+    t = np.asarray(tr["time_s"], float)
+    n = t.shape[0]
+    arrays = {}
+    for key in ("q_rad", "qdot_rad_s", "foot_euler_xyz_rad", "foot_euler_xyz_rate_rad_s",
+                "platform_euler_xyz_rad", "actuator_lengths_m", "actuator_velocities_m_s"):
+        a = np.asarray(tr[key], float)
+        if a.ndim != 2 or a.shape[0] != n:
+            raise DataFileError(f"{where}: field 'trajectory/{key}' has {a.shape[0] if a.ndim else 0} rows, "
+                                f"expected {n} (one per time sample)")
+        if not np.all(np.isfinite(a)):
+            raise DataFileError(f"{where}: field 'trajectory/{key}' contains non-finite values")
+        arrays[key] = a
+    n_act = len(plan["actuator_names"])
+    for key in ("actuator_lengths_m", "actuator_velocities_m_s"):
+        if arrays[key].shape[1] != n_act:
+            raise DataFileError(f"{where}: field 'trajectory/{key}' has {arrays[key].shape[1]} columns, "
+                                f"expected {n_act} (actuator_names)")
+    dt = np.diff(t)
+    if not np.all(np.isfinite(t)) or np.any(dt <= 0):
+        k = int(np.argmax(dt <= 0)) + 1 if np.any(dt <= 0) else 0
+        raise DataFileError(f"{where}: field 'trajectory/time_s' must increase strictly; sample {k} "
+                            f"(t = {t[k]:g} s) does not")
+    period = float(plan["control_period_s"])
+    if t[0] != 0.0 or np.any(dt[:-1] > period * (1 + 1e-6)) or np.any(np.abs(dt[:-1] - period) > 1e-9) \
+            or dt[-1] > period * (1 + 1e-6):
+        raise DataFileError(f"{where}: field 'trajectory/time_s' must start at 0 and be sampled every "
+                            f"control_period_s = {period:g} s")
+    q = arrays["q_rad"]
+    lo = np.asarray(plan["limits"]["q_lower_rad"], float)
+    hi = np.asarray(plan["limits"]["q_upper_rad"], float)
+    for i, name in enumerate(plan["joint_names"]):
+        bad = (q[:, i] < lo[i] - 1e-9) | (q[:, i] > hi[i] + 1e-9)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise DataFileError(f"{where}: field 'trajectory/q_rad' {name} = {np.degrees(q[k, i]):.3f} deg at "
+                                f"t = {t[k]:g} s is outside the planned range [{np.degrees(lo[i]):.2f}, "
+                                f"{np.degrees(hi[i]):.2f}] deg")
+    # rates must be the derivatives of the positions (trapezoidal check, loose tolerance)
+    for key, dkey in (("q_rad", "qdot_rad_s"), ("actuator_lengths_m", "actuator_velocities_m_s"),
+                      ("foot_euler_xyz_rad", "foot_euler_xyz_rate_rad_s")):
+        x, v = arrays[key], arrays[dkey]
+        resid = np.diff(x, axis=0) - 0.5 * (v[1:] + v[:-1]) * dt[:, None]
+        scale = np.max(np.abs(v)) * period + 1e-9
+        if np.max(np.abs(resid)) > 0.05 * scale + 1e-9:
+            raise DataFileError(f"{where}: field 'trajectory/{dkey}' is not the time derivative of "
+                                f"'trajectory/{key}' (mismatch {np.max(np.abs(resid)):.3g})")
+    rng = plan["limits"].get("actuator_length_range_m")
+    L = arrays["actuator_lengths_m"]
+    if rng is not None and (np.min(L) < rng[0] - 1e-9 or np.max(L) > rng[1] + 1e-9):
+        raise DataFileError(f"{where}: field 'trajectory/actuator_lengths_m' spans [{np.min(L):.5f}, "
+                            f"{np.max(L):.5f}] m, outside the stroke [{rng[0]:.5f}, {rng[1]:.5f}] m")
+    if not np.allclose(arrays["platform_euler_xyz_rad"], arrays["foot_euler_xyz_rad"], atol=1e-12):
+        raise DataFileError(f"{where}: field 'trajectory/platform_euler_xyz_rad' differs from the foot "
+                            f"orientation, but the foot is strapped to the platform")
+    if platform is not None:
+        E = arrays["platform_euler_xyz_rad"]
+        idx = np.unique(np.linspace(0, n - 1, min(n, 200)).astype(int))
+        ik = np.stack([platform.lengths(E[k]) for k in idx])
+        err = np.max(np.abs(ik - L[idx]))
+        if ik.shape[1] != L.shape[1] or err > IK_TOLERANCE_M:
+            raise DataFileError(f"{where}: field 'trajectory/actuator_lengths_m' does not match the platform's "
+                                f"inverse kinematics (max difference {err:.3g} m > {IK_TOLERANCE_M:g} m): "
+                                f"planned for another platform?")
+
+
+def rehash(plan: dict) -> dict:
+    plan["content_sha256"] = content_hash(plan)
+    return plan

@@ -1,0 +1,62 @@
+"""Small stand-ins for the core model and the platform, used by the optimize tests so that the
+model-independent parts (plans, exports, NLP plumbing) are tested on their own. They live in the
+tests only; the package always calls the real model's casadi Functions."""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from optimize.plan import PlatformKinematics
+
+
+def _rot(axis, a):
+    c, s = ca.cos(a), ca.sin(a)
+    if axis == "x":
+        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+    if axis == "y":
+        return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def bowl_model(centre=(0.35, 0.1), ligaments=("ATaFL", "CFL", "LTaCL", "PTaFL")):
+    """A quadratic-bowl 'model' with the f_static signature: tensions grow away from ``centre``,
+    reaction moments grow with |q|. Smooth, so optima are easy to reason about."""
+    q = ca.SX.sym("q", 2)
+    p = ca.SX.sym("p", 2)
+    c = ca.DM(centre)
+    d = q - c
+    n = len(ligaments)
+    t = ca.vertcat(*[p[0] * 100 * (1 + k) * ca.sumsqr(d) for k in range(n)])
+    M_a = ca.vertcat(p[1] * 5 * q[0], 0, 0)
+    M_s = ca.vertcat(0, p[1] * 5 * q[1], 0)
+    zero = ca.DM.zeros(0, 1)
+    f_static = ca.Function("static", [q, p], [t, zero, ca.DM.zeros(2, 1), ca.DM.zeros(6, 1), M_a, M_s])
+    R = ca.mtimes(_rot("x", q[0]), _rot("y", q[1]))  # plantarflexion about x, inversion about y
+    f_rot = ca.Function("R", [q], [R])
+    return SimpleNamespace(
+        ligament_names=tuple(ligaments), muscle_names=(), param_names=("scale_t", "scale_m"),
+        p_nominal=np.array([1.0, 1.0]), q_lower=np.radians([-50.0, -35.0]), q_upper=np.radians([55.0, 35.0]),
+        f_static=f_static, f_foot_rotation=f_rot, side="right", x_E0=np.array([0, 0, 0.1]),
+    )
+
+
+# spec ch3 §3.2 reconstruction (robot frame, metres)
+B = np.array([[0.141421, -0.141421, 0], [-0.141421, -0.141421, 0], [0.127279, 0.127279, 0], [-0.127279, 0.127279, 0]])
+P = np.array([[0.069282, -0.04, 0.40], [-0.069282, -0.04, 0.40], [0.077942, 0.045, 0.40], [-0.077942, 0.045, 0.40]])
+A = np.array([0, 0, 0.36])
+
+
+def standin_platform(offset=0.0):
+    e = ca.SX.sym("e", 3)
+    R = ca.mtimes(ca.mtimes(_rot("x", e[0]), _rot("y", e[1])), _rot("z", e[2]))
+    lengths = ca.vertcat(*[ca.norm_2(ca.DM(A) + ca.mtimes(R, ca.DM(P[i] - A)) - ca.DM(B[i])) + offset for i in range(4)])
+    f = ca.Function("ik", [e], [lengths, ca.jacobian(lengths, e)])
+    return PlatformKinematics(lambda x: f(x)[0], lambda x: f(x)[1], 4, length_range=(0.3625, 0.4625),
+                              source="test stand-in (spec ch3 §3.2)")
+
+
+def test_standin_platform_matches_the_spec_reference_lengths():
+    L = standin_platform().lengths(np.zeros(3))
+    np.testing.assert_allclose(L, [0.41892, 0.41892, 0.41134, 0.41134], atol=2e-5)
