@@ -1,0 +1,831 @@
+"""The 4-link U-P-S parallel platform of thesis Ch 3 (final design, Table 3.5).
+
+The user's ankle is part of the kinematic chain: the shank is fixed to the base, the foot to the end
+effector (EE), and the EE rotates about the centre of rotation A (modelled as a spherical joint).
+Four actuated U-P-S links make the 3-DOF mechanism redundantly actuated.
+
+Frames and signs (docs/design.md): robot base frame with origin O on the base plane, axes those of
+the anatomical frame G (x medial, y anterior/toes, z from the base to the foot plate = inferior).
+Orientation: XYZ intrinsic Euler angles ``theta = [x, y, z]``, ``R = Rx(x) Ry(y) Rz(z)``, +x
+plantarflexion, +y inversion, +z abduction. Link vector (3.2): ``L_i = A + R (P_i - A) - B_i``.
+
+Jacobians (both 4 x 3, m/rad):
+
+* ``J``        : ``l_dot = J @ theta_dot`` (Euler-angle rates). ``tau = J.T @ F`` is the generalised
+  torque conjugate to the Euler rates (the thesis's "moments along the Euler axes", Table A.1/3.6).
+* ``J_omega``  : ``l_dot = J_omega @ omega`` (spatial angular velocity in the base frame); ``m =
+  J_omega.T @ F`` is the Cartesian moment about A. ``J = J_omega @ E(theta)``, ``omega = E theta_dot``.
+
+Every kinematic expression is written once in CasADi (SX) and evaluated through ``casadi.Function``;
+the optimiser can call ``Platform.f_kinematics`` symbolically.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from anklerehab.errors import DataFileError, ModelRangeError, SolverError
+
+DEFAULT_PLATFORM_FILE = Path(__file__).resolve().parents[1] / "data" / "platform.yaml"
+SCHEMA = "anklerehab.platform"
+SUPPORTED_VERSIONS = (1,)
+
+# Thesis App A, Table A.1: (orientation deg, generalised moments Nm). "+-a, +-b, -+c" is listed as
+# its two sign cases; every row is also applied with the opposite sign.
+TABLE_A1_LOAD_CASES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
+    ((0, 0, 0), (100, 40, -40)),
+    ((0, 0, 0), (100, 0, 0)),
+    ((0, 0, 0), (0, 40, 0)),
+    ((0, 0, 0), (0, 0, 40)),
+    ((40, 20, -30), (100, 40, -40)),
+    ((-40, -20, 30), (100, 40, -40)),
+    ((40, 0, 0), (100, 0, 0)),
+    ((0, 20, 0), (0, 40, 0)),
+    ((0, 0, 30), (0, 0, 40)),
+    ((-40, 0, 0), (100, 0, 0)),
+    ((0, -20, 0), (0, 40, 0)),
+    ((0, 0, -30), (0, 0, 40)),
+)
+
+
+# --------------------------------------------------------------------------------------------
+# Rotations (CasADi or numpy through the same code: only +, *, sin, cos)
+# --------------------------------------------------------------------------------------------
+
+def _rot(axis: int, a, lib):
+    c, s = lib.cos(a), lib.sin(a)
+    if axis == 0:
+        rows = [[1, 0, 0], [0, c, -s], [0, s, c]]
+    elif axis == 1:
+        rows = [[c, 0, s], [0, 1, 0], [-s, 0, c]]
+    else:
+        rows = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    if lib is np:
+        return np.array(rows, dtype=float)
+    return ca.vertcat(*[ca.horzcat(*r) for r in rows])
+
+
+def rotation_xyz(theta):
+    """R = Rx(theta[0]) Ry(theta[1]) Rz(theta[2]); numpy array in, numpy out; CasADi in, CasADi out."""
+    lib = np if isinstance(theta, (np.ndarray, list, tuple)) else ca
+    t = np.asarray(theta, dtype=float) if lib is np else theta
+    return _rot(0, t[0], lib) @ _rot(1, t[1], lib) @ _rot(2, t[2], lib) if lib is np else \
+        ca.mtimes([_rot(0, t[0], ca), _rot(1, t[1], ca), _rot(2, t[2], ca)])
+
+
+def euler_rate_matrix(theta):
+    """E(theta) with omega = E theta_dot (spatial angular velocity, XYZ intrinsic angles)."""
+    if isinstance(theta, (np.ndarray, list, tuple)):
+        x, y = float(theta[0]), float(theta[1])
+        return np.array([[1.0, 0.0, math.sin(y)],
+                         [0.0, math.cos(x), -math.sin(x) * math.cos(y)],
+                         [0.0, math.sin(x), math.cos(x) * math.cos(y)]])
+    x, y = theta[0], theta[1]
+    return ca.vertcat(ca.horzcat(1, 0, ca.sin(y)),
+                      ca.horzcat(0, ca.cos(x), -ca.sin(x) * ca.cos(y)),
+                      ca.horzcat(0, ca.sin(x), ca.cos(x) * ca.cos(y)))
+
+
+def xyz_from_matrix(R) -> np.ndarray:
+    """Inverse of rotation_xyz for |y| < 90 deg."""
+    R = np.asarray(R, dtype=float)
+    return np.array([math.atan2(-R[1, 2], R[2, 2]),
+                     math.asin(max(-1.0, min(1.0, R[0, 2]))),
+                     math.atan2(-R[0, 1], R[0, 0])])
+
+
+# --------------------------------------------------------------------------------------------
+# Parameter objects
+# --------------------------------------------------------------------------------------------
+
+def _frozen(a) -> np.ndarray:
+    arr = np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class PlatformGeometry:
+    """Attachment points and limits. Positions in the robot base frame (metres) at neutral.
+
+    ``base_points`` B_i (U-joint centres), ``platform_points`` P_i (S-joint centres, fixed to the
+    EE; at other poses ``A + R (P_i - A)``), ``centre`` A (= OA). Lengths/forces per link.
+    """
+
+    base_points: np.ndarray
+    platform_points: np.ndarray
+    centre: np.ndarray
+    length_min: np.ndarray
+    length_max: np.ndarray
+    stroke: float = 0.1
+    force_max: float = 2000.0
+    speed_max: float = 0.066
+    ujoint_max: float = math.radians(35.0)
+    sjoint_ac_min: float = math.radians(50.0)
+    sjoint_ac_max: float = math.pi
+    sjoint_c_axis: np.ndarray = field(default_factory=lambda: _frozen([0.0, 0.0, -1.0]))
+    condition_max: float = 50.0
+    euler_y_max: float = math.radians(80.0)
+    ujoint_phi: np.ndarray | None = None
+    sources: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in ("base_points", "platform_points", "centre", "length_min", "length_max", "sjoint_c_axis"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+        n = self.base_points.shape[0]
+        if self.ujoint_phi is None:
+            object.__setattr__(self, "ujoint_phi", _frozen(self._perpendicular_phi()))
+        else:
+            object.__setattr__(self, "ujoint_phi", _frozen(self.ujoint_phi))
+        object.__setattr__(self, "sources", MappingProxyType(dict(self.sources)))
+        _validate_geometry(self, where="PlatformGeometry")
+        assert self.length_min.shape == (n,)
+
+    @property
+    def n_links(self) -> int:
+        return int(self.base_points.shape[0])
+
+    @property
+    def platform_vectors(self) -> np.ndarray:
+        """AP_i,0 = P_i - A (n x 3)."""
+        return self.platform_points - self.centre
+
+    def neutral_lengths(self) -> np.ndarray:
+        return np.linalg.norm(self.platform_points - self.base_points, axis=1)
+
+    def _perpendicular_phi(self) -> np.ndarray:
+        # First U-joint axis perpendicular to the horizontal projection of the neutral link, so
+        # that the neutral link is at alpha = beta = 0 only in its own vertical plane (spec §7.1).
+        d = self.platform_points - self.base_points
+        return np.arctan2(d[:, 1], d[:, 0]) + math.pi / 2
+
+    def replace(self, **changes) -> "PlatformGeometry":
+        return dataclasses.replace(self, **changes)
+
+
+def _validate_geometry(g: PlatformGeometry, where: str) -> None:
+    n = g.base_points.shape[0] if g.base_points.ndim == 2 else -1
+    if g.base_points.ndim != 2 or g.base_points.shape[1] != 3 or n < 3:
+        raise DataFileError(f"{where}: base_points must be an n x 3 array with n >= 3, got shape {g.base_points.shape}")
+    if g.platform_points.shape != (n, 3):
+        raise DataFileError(f"{where}: platform_points must have shape ({n}, 3) like base_points, got {g.platform_points.shape}")
+    if g.centre.shape != (3,):
+        raise DataFileError(f"{where}: centre must have 3 coordinates, got shape {g.centre.shape}")
+    for name in ("base_points", "platform_points", "centre"):
+        if not np.all(np.isfinite(getattr(g, name))):
+            raise DataFileError(f"{where}: {name} must be finite")
+    for name in ("length_min", "length_max"):
+        arr = getattr(g, name)
+        if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+            raise DataFileError(f"{where}: {name} must be {n} positive lengths (m), got {arr.tolist()}")
+    if np.any(g.length_max <= g.length_min):
+        raise DataFileError(f"{where}: length_max {g.length_max.tolist()} must exceed length_min {g.length_min.tolist()}")
+    l0 = np.linalg.norm(g.platform_points - g.base_points, axis=1)
+    bad = np.flatnonzero((l0 < g.length_min - 1e-12) | (l0 > g.length_max + 1e-12))
+    if bad.size:
+        i = int(bad[0])
+        raise DataFileError(
+            f"{where}: the neutral length of link {i + 1} is {l0[i]:.4f} m, outside its length range "
+            f"[{g.length_min[i]:.4f}, {g.length_max[i]:.4f}] m; the neutral pose must be reachable")
+    for name, low, high in (("stroke", 0, None), ("force_max", 0, None), ("speed_max", 0, None),
+                            ("ujoint_max", 0, math.pi / 2), ("condition_max", 1, None),
+                            ("euler_y_max", 0, math.pi / 2)):
+        v = getattr(g, name)
+        if not math.isfinite(v) or v <= low or (high is not None and v > high):
+            raise DataFileError(f"{where}: {name} = {v!r} must be in ({low}, {high if high is not None else 'inf'}]")
+    if not (0 <= g.sjoint_ac_min < g.sjoint_ac_max <= math.pi + 1e-12):
+        raise DataFileError(f"{where}: need 0 <= sjoint_ac_min < sjoint_ac_max <= 180 deg")
+    if g.sjoint_c_axis.shape != (3,) or not np.isclose(np.linalg.norm(g.sjoint_c_axis), 1.0, atol=1e-6):
+        raise DataFileError(f"{where}: sjoint_c_axis must be a unit 3-vector, got {g.sjoint_c_axis.tolist()}")
+    if g.ujoint_phi.shape != (n,):
+        raise DataFileError(f"{where}: ujoint_phi must have {n} angles")
+    if np.any(np.linalg.norm(g.platform_points - g.centre, axis=1) < 1e-6):
+        raise DataFileError(f"{where}: a platform point coincides with the centre of rotation")
+
+
+def points_from_polar(r1: float, a1: float, a2: float, a3: float, theta0: float, theta1: float,
+                      theta2: float, theta3: float, platform_plane_z: float, n_links: int = 4):
+    """Table 3.2/3.5 parameters -> (B, P) with the reconstruction of spec ch3 §3.1 (Fig 3.2 is lost).
+
+    Each angle t gives a mirror pair (t, 180 deg - t) across the y-z plane, collapsing to one point
+    at t = +-90 deg. Base radii r1 (t0) and a1 r1 (t1), platform radii a2 r1 (t2), a3 r1 (t3).
+    4 links: 1, 2 = t0/t2 pair (+x, -x), 3, 4 = t1/t3 pair. 3 links: 1 = t0/t2 (single),
+    2, 3 = t1/t3 pair. Angles in radians.
+    """
+    def pair(r, t):
+        return [(r * math.cos(t), r * math.sin(t)), (-r * math.cos(t), r * math.sin(t))]
+
+    if n_links == 4:
+        base = pair(r1, theta0) + pair(a1 * r1, theta1)
+        plat = pair(a2 * r1, theta2) + pair(a3 * r1, theta3)
+    elif n_links == 3:
+        base = [(r1 * math.cos(theta0), r1 * math.sin(theta0))] + pair(a1 * r1, theta1)
+        plat = [(a2 * r1 * math.cos(theta2), a2 * r1 * math.sin(theta2))] + pair(a3 * r1, theta3)
+    else:
+        raise DataFileError(f"geometry.n_links = {n_links}: the polar layout supports 3 or 4 links")
+    B = np.array([[x, y, 0.0] for x, y in base])
+    P = np.array([[x, y, platform_plane_z] for x, y in plat])
+    return B, P
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """Thesis Table C.1 (SI units). Derived: K_a, J_eff, m_a (reflected mass, (7.68))."""
+
+    J_m: float
+    b_m: float
+    K_t: float
+    k_b: float
+    b_b: float
+    r_m: float
+    J_s: float
+    b_s: float
+    r_s: float
+    screw_pitch: float
+    m_r: float
+    b_r: float
+    m_f: float
+    k_f: float
+    b_f: float
+    K_d_filter: float
+    T_sample: float
+    M_e0: np.ndarray
+    gains_uniform: np.ndarray
+    gains_proposed: np.ndarray
+    sources: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in ("M_e0", "gains_uniform", "gains_proposed"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+        object.__setattr__(self, "sources", MappingProxyType(dict(self.sources)))
+
+    @property
+    def G_s(self) -> float:
+        """Ball-screw transmission ratio 2 pi / pitch (rad/m)."""
+        return 2 * math.pi / self.screw_pitch
+
+    @property
+    def K_a(self) -> float:
+        """Motor angle per rod displacement, G_s r_s / r_m (rad/m)."""
+        return self.G_s * self.r_s / self.r_m
+
+    @property
+    def J_eff(self) -> float:
+        """Motor-side effective inertia J_m + J_s (r_m/r_s)^2 (kg m^2)."""
+        return self.J_m + self.J_s * (self.r_m / self.r_s) ** 2
+
+    @property
+    def b_eff(self) -> float:
+        return self.b_m + self.b_s * (self.r_m / self.r_s) ** 2
+
+    @property
+    def m_a1(self) -> float:
+        """Motor inertia reflected to the rod, G_s^2 (r_s/r_m)^2 J_m (Table 7.3)."""
+        return self.G_s ** 2 * (self.r_s / self.r_m) ** 2 * self.J_m
+
+    @property
+    def m_a2(self) -> float:
+        """Rod plus ball-screw inertia reflected to the rod, m_r + G_s^2 J_s (Table 7.3)."""
+        return self.m_r + self.G_s ** 2 * self.J_s
+
+    @property
+    def reflected_mass(self) -> float:
+        """m_a1 + m_a2 of (7.68) (kg): the effective actuator mass along each link."""
+        return self.m_a1 + self.m_a2
+
+
+@dataclass(frozen=True)
+class DynamicsParams:
+    """Ch 8 rigid-body parameters (placeholders, see data/platform.yaml). SI, platform frame."""
+
+    gravity: np.ndarray
+    ee_mass: float
+    ee_com_from_centre: np.ndarray
+    ee_inertia_com: np.ndarray
+    link_distal_mass: float
+    link_distal_com_offset: float
+    sources: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in ("gravity", "ee_com_from_centre", "ee_inertia_com"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+        object.__setattr__(self, "sources", MappingProxyType(dict(self.sources)))
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    centre_variation_half_width: float = 0.015
+    centre_variation_points: int = 3
+    grid_step_xy: float = math.radians(1.0)
+    grid_step_z: float = math.radians(2.0)
+    grid_extent: tuple[float, float, float] = (math.radians(75), math.radians(60), math.radians(120))
+    passive_joint_limits: bool = True
+
+
+@dataclass(frozen=True)
+class PlatformData:
+    """Everything data/platform.yaml holds."""
+
+    geometry: PlatformGeometry
+    actuators: ActuatorParams | None
+    dynamics: DynamicsParams | None
+    analysis: AnalysisSettings
+    path: str
+    version: int
+
+
+# --------------------------------------------------------------------------------------------
+# Loader / validator
+# --------------------------------------------------------------------------------------------
+
+_ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
+
+
+def _entry(section: Mapping, key: str, where: str, *, shape=None, angle=False, required=True,
+           low=None, high=None, integer=False):
+    """Read ``section[key]`` = {value, unit, source}; return (value in SI/radians, source)."""
+    if key not in section:
+        if required:
+            raise DataFileError(f"{where}.{key}: missing")
+        return None, None
+    node = section[key]
+    if not isinstance(node, Mapping) or "value" not in node:
+        raise DataFileError(f"{where}.{key}: expected a mapping with 'value', 'unit' and 'source', got {node!r}")
+    source = node.get("source")
+    if not isinstance(source, str) or not source.strip():
+        raise DataFileError(f"{where}.{key}: every value needs a non-empty 'source' (thesis table, reconstruction or assumed)")
+    value = node["value"]
+    if isinstance(value, bool):
+        return value, source
+    if isinstance(value, str):
+        try:  # PyYAML (YAML 1.1) reads "1.0e6" as a string
+            value = float(value)
+        except ValueError:
+            raise DataFileError(f"{where}.{key}: value {value!r} is not numeric") from None
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DataFileError(f"{where}.{key}: value {value!r} is not numeric") from None
+    if shape is not None and arr.shape != shape:
+        raise DataFileError(f"{where}.{key}: expected shape {shape}, got {arr.shape} ({value!r})")
+    if not np.all(np.isfinite(arr)):
+        raise DataFileError(f"{where}.{key}: value {value!r} must be finite")
+    if angle:
+        unit = node.get("unit")
+        if unit not in _ANGLE_UNITS:
+            raise DataFileError(f"{where}.{key}: angle unit must be 'deg' or 'rad', got {unit!r}")
+        arr = arr * _ANGLE_UNITS[unit]
+    if low is not None and np.any(arr < low) or high is not None and np.any(arr > high):
+        raise DataFileError(f"{where}.{key} = {value!r} is outside the allowed range [{low}, {high}]")
+    if integer:
+        if arr.shape != () or arr != round(float(arr)):
+            raise DataFileError(f"{where}.{key}: expected an integer, got {value!r}")
+        return int(arr), source
+    return (float(arr) if arr.shape == () else arr), source
+
+
+def load_platform(path: str | os.PathLike | None = None) -> PlatformData:
+    """Read and validate a platform data file (default: data/platform.yaml).
+
+    Raises ``DataFileError`` naming the file, the field, the value and the allowed range.
+    """
+    import yaml
+
+    p = Path(path) if path is not None else DEFAULT_PLATFORM_FILE
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DataFileError(f"{p}: cannot read platform data file ({exc.strerror or exc})") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise DataFileError(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(doc, Mapping):
+        raise DataFileError(f"{p}: expected a YAML mapping at the top level")
+    if doc.get("schema") != SCHEMA:
+        raise DataFileError(f"{p}: schema must be {SCHEMA!r}, got {doc.get('schema')!r}")
+    if doc.get("version") not in SUPPORTED_VERSIONS:
+        raise DataFileError(f"{p}: version {doc.get('version')!r} is not supported (supported: {list(SUPPORTED_VERSIONS)})")
+    try:
+        return _parse(doc, p)
+    except DataFileError as exc:
+        msg = str(exc)
+        raise DataFileError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
+
+
+def _section(doc: Mapping, name: str, required: bool = True) -> Mapping | None:
+    sec = doc.get(name)
+    if sec is None and not required:
+        return None
+    if not isinstance(sec, Mapping):
+        raise DataFileError(f"section '{name}' is missing or not a mapping")
+    return sec
+
+
+def _parse(doc: Mapping, p: Path) -> PlatformData:
+    sources: dict[str, str] = {}
+    geo = _section(doc, "geometry")
+    layout = geo.get("layout")
+    centre, sources["centre"] = _entry(geo, "centre_m", "geometry", shape=(3,))
+    if layout == "polar":
+        n, sources["n_links"] = _entry(geo, "n_links", "geometry", integer=True, low=3, high=4)
+        vals = {}
+        for key in ("r1", "a1", "a2", "a3", "platform_plane_z"):
+            vals[key], sources[key] = _entry(geo, key, "geometry", low=1e-6)
+        for key in ("theta0", "theta1", "theta2", "theta3"):
+            vals[key], sources[key] = _entry(geo, key, "geometry", angle=True, low=-2 * math.pi, high=2 * math.pi)
+        _, src = _entry(geo, "delta", "geometry", required=False)
+        if src:
+            sources["delta"] = src
+        B, P = points_from_polar(n_links=n, **vals)
+        sources["base_points"] = sources["platform_points"] = "reconstruction, spec ch3 §3.1 from " + sources["r1"]
+    elif layout == "points":
+        B, sources["base_points"] = _entry(geo, "base_points_m", "geometry")
+        P, sources["platform_points"] = _entry(geo, "platform_points_m", "geometry")
+        B, P = np.atleast_2d(B), np.atleast_2d(P)
+        if B.ndim != 2 or B.shape[1] != 3 or B.shape[0] < 3:
+            raise DataFileError(f"geometry.base_points_m: expected an n x 3 list with n >= 3, got shape {B.shape}")
+        if P.shape != B.shape:
+            raise DataFileError(f"geometry.platform_points_m: expected shape {B.shape} like base_points_m, got {P.shape}")
+    else:
+        raise DataFileError(f"geometry.layout = {layout!r}: allowed 'polar' or 'points'")
+    n = B.shape[0]
+
+    lim = _section(doc, "limits")
+    kw = {}
+    for key in ("stroke", "force_max", "speed_max"):
+        kw[key], sources[key] = _entry(lim, key, "limits", low=1e-9)
+    lmin, sources["length_min"] = _entry(lim, "length_min", "limits", low=1e-6)
+    lmax, sources["length_max"] = _entry(lim, "length_max", "limits", low=1e-6)
+    lmin = np.broadcast_to(np.asarray(lmin, float), (n,)) if np.ndim(lmin) == 0 else np.asarray(lmin)
+    lmax = np.broadcast_to(np.asarray(lmax, float), (n,)) if np.ndim(lmax) == 0 else np.asarray(lmax)
+    if lmin.shape != (n,) or lmax.shape != (n,):
+        raise DataFileError(f"limits.length_min/length_max: give one value or {n} values")
+    if np.any(lmax - lmin > kw["stroke"] + 1e-9):
+        raise DataFileError(f"limits: length_max - length_min = {np.max(lmax - lmin):.4f} m exceeds the stroke {kw['stroke']:.4f} m")
+    for key, hi in (("ujoint_max", math.pi / 2), ("sjoint_ac_min", math.pi), ("sjoint_ac_max", math.pi),
+                    ("euler_y_max", math.pi / 2)):
+        kw[key], sources[key] = _entry(lim, key, "limits", angle=True, low=0.0, high=hi + 1e-12)
+    kw["sjoint_c_axis"], sources["sjoint_c_axis"] = _entry(lim, "sjoint_c_axis", "limits", shape=(3,))
+    kw["condition_max"], sources["condition_max"] = _entry(lim, "condition_max", "limits", low=1.0)
+    try:
+        geometry = PlatformGeometry(base_points=B, platform_points=P, centre=centre, length_min=lmin,
+                                    length_max=lmax, sources=sources, **kw)
+    except DataFileError as exc:
+        raise DataFileError(str(exc).replace("PlatformGeometry", "geometry/limits")) from None
+
+    an = _section(doc, "analysis")
+    hw, _ = _entry(an, "centre_variation_half_width", "analysis", low=0.0, high=0.1)
+    npts, _ = _entry(an, "centre_variation_points", "analysis", integer=True, low=1, high=9)
+    sxy, _ = _entry(an, "grid_step_xy", "analysis", angle=True, low=1e-4, high=0.2)
+    sz, _ = _entry(an, "grid_step_z", "analysis", angle=True, low=1e-4, high=0.2)
+    ext, _ = _entry(an, "grid_extent", "analysis", angle=True, shape=(3,), low=0.01, high=math.pi)
+    passive, _ = _entry(an, "passive_joint_limits", "analysis")
+    if not isinstance(passive, bool):
+        raise DataFileError(f"analysis.passive_joint_limits: expected true or false, got {passive!r}")
+    analysis = AnalysisSettings(hw, npts, sxy, sz, tuple(float(e) for e in ext), passive)
+
+    actuators = None
+    act = _section(doc, "actuators", required=False)
+    if act is not None:
+        akw, asrc = {}, {}
+        for f in dataclasses.fields(ActuatorParams):
+            if f.name == "sources":
+                continue
+            shape = {"M_e0": (3, 3), "gains_uniform": (4,), "gains_proposed": (4,)}.get(f.name)
+            akw[f.name], asrc[f.name] = _entry(act, f.name, "actuators", shape=shape, low=0.0)
+        actuators = ActuatorParams(sources=asrc, **akw)
+
+    dynamics = None
+    dyn = _section(doc, "dynamics", required=False)
+    if dyn is not None:
+        dkw, dsrc = {}, {}
+        for key, shape, low in (("gravity", (3,), None), ("ee_mass", None, 0.0), ("ee_com_from_centre", (3,), None),
+                                ("ee_inertia_com", (3, 3), None), ("link_distal_mass", None, 0.0),
+                                ("link_distal_com_offset", None, 0.0)):
+            dkw[key], dsrc[key] = _entry(dyn, key, "dynamics", shape=shape, low=low)
+        I = dkw["ee_inertia_com"]
+        if not np.allclose(I, I.T) or np.min(np.linalg.eigvalsh(I)) < 0:
+            raise DataFileError(f"dynamics.ee_inertia_com: must be symmetric positive semi-definite, got {I.tolist()}")
+        dynamics = DynamicsParams(sources=dsrc, **dkw)
+    return PlatformData(geometry, actuators, dynamics, analysis, str(p), int(doc["version"]))
+
+
+# --------------------------------------------------------------------------------------------
+# Kinematics
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PoseReport:
+    """Kinematics at one pose (SI, radians)."""
+
+    theta: np.ndarray
+    lengths: np.ndarray
+    jacobian: np.ndarray          # l_dot = J theta_dot (Euler rates), n x 3
+    jacobian_omega: np.ndarray    # l_dot = J_omega omega (spatial angular velocity), n x 3
+    unit_vectors: np.ndarray      # L_hat_i (n x 3), from B_i towards P_i
+    condition: float
+    ujoint_angles: np.ndarray     # (n, 2): alpha, beta
+    sjoint_ac_angle: np.ndarray   # (n,)
+
+
+class Platform:
+    """Kinematics of a U-P-S platform rotating about its centre (CasADi expressions)."""
+
+    def __init__(self, geometry: PlatformGeometry):
+        self.geometry = geometry
+        self._build()
+
+    # ---- symbolic model -------------------------------------------------------------------
+    def _build(self) -> None:
+        g = self.geometry
+        n = g.n_links
+        theta = ca.SX.sym("theta", 3)
+        centre = ca.SX.sym("centre", 3)
+        self.theta_sym, self.centre_sym = theta, centre
+        R = rotation_xyz(theta)
+        B = ca.DM(g.base_points.T)            # 3 x n
+        P = ca.DM(g.platform_points.T)
+        AP = P - ca.repmat(centre, 1, n)      # P_i fixed in the base frame at neutral (Sec. 3.3.3)
+        RAP = ca.mtimes(R, AP)
+        L = ca.repmat(centre, 1, n) + RAP - B
+        l = ca.sqrt(ca.sum1(L * L)).T          # n x 1
+        Lhat = L / ca.repmat(l.T, 3, 1)
+        J = ca.jacobian(l, theta)              # (3.7): exact derivative of (3.3)
+        J_omega = ca.vertcat(*[ca.cross(RAP[:, i], Lhat[:, i]).T for i in range(n)])
+        # U-joint angles (8.7)/(8.21): v = Rz(phi)^T L_hat = [sin b, -sin a cos b, cos a cos b].
+        # The U-joint is mounted tilted so that the neutral link lies along its axis (assumed: the
+        # thesis's +-32 deg over the workspace is only possible with the +-35 deg joint centred).
+        alpha, beta = [], []
+        for i in range(n):
+            v = ca.mtimes(ca.DM(self._ujoint_mount(i)).T, Lhat[:, i])
+            beta.append(ca.asin(v[0]))
+            alpha.append(ca.atan2(-v[1], v[2]))
+        c_axis = ca.mtimes(R, ca.DM(g.sjoint_c_axis))
+        ac = ca.vertcat(*[ca.acos(ca.fmin(1, ca.fmax(-1, ca.dot(Lhat[:, i], c_axis)))) for i in range(n)])
+        uj = ca.horzcat(ca.vertcat(*alpha), ca.vertcat(*beta))
+        self.f_lengths = ca.Function("platform_lengths", [theta, centre], [l], ["theta", "centre"], ["l"])
+        self.f_kinematics = ca.Function(
+            "platform_kinematics", [theta, centre], [l, J, J_omega, Lhat.T, uj, ac],
+            ["theta", "centre"], ["l", "J", "J_omega", "L_hat", "ujoint", "sjoint_ac"])
+        self.f_ik_jacobian = ca.Function("platform_ik_jacobian", [theta, centre], [l, J],
+                                         ["theta", "centre"], ["l", "J"])
+        self._L_sym = L
+
+    def _ujoint_mount(self, i: int) -> np.ndarray:
+        """Mount frame Rz(phi_i) Rx(alpha0_i) of U-joint i; its z axis is the neutral link direction."""
+        g = self.geometry
+        Rz = _rot(2, float(g.ujoint_phi[i]), np)
+        d = g.platform_points[i] - g.base_points[i]
+        v = Rz.T @ (d / np.linalg.norm(d))
+        return Rz @ _rot(0, math.atan2(-v[1], v[2]), np)
+
+    # ---- numeric wrappers -------------------------------------------------------------------
+    def _centre(self, centre) -> np.ndarray:
+        return self.geometry.centre if centre is None else np.asarray(centre, dtype=float).reshape(3)
+
+    def lengths(self, theta, centre=None) -> np.ndarray:
+        """Actuator lengths l_i (m) at XYZ Euler angles theta (rad); no limit checks."""
+        return np.asarray(self.f_lengths(_vec3(theta, "theta"), self._centre(centre))).ravel()
+
+    def jacobian(self, theta, wrt: str = "euler", centre=None) -> np.ndarray:
+        """n x 3 Jacobian: ``wrt='euler'`` l_dot = J theta_dot; ``wrt='omega'`` l_dot = J_omega omega."""
+        out = self.f_kinematics(_vec3(theta, "theta"), self._centre(centre))
+        if wrt == "euler":
+            return np.asarray(out[1])
+        if wrt == "omega":
+            return np.asarray(out[2])
+        raise ValueError(f"wrt must be 'euler' or 'omega', got {wrt!r}")
+
+    def pose(self, theta, centre=None) -> PoseReport:
+        th = _vec3(theta, "theta")
+        l, J, Jw, Lh, uj, ac = (np.asarray(v) for v in self.f_kinematics(th, self._centre(centre)))
+        return PoseReport(th, l.ravel(), J, Jw, Lh, condition_number(J), uj, ac.ravel())
+
+    def inverse_kinematics(self, theta, centre=None, check: bool = True, passive: bool = False) -> np.ndarray:
+        """Actuator lengths at theta; with ``check`` raise ModelRangeError outside the workspace
+        (stroke limits), at a singular / low-manipulability pose, or (``passive``) past a passive
+        joint limit."""
+        if check:
+            return self.check_pose(theta, centre=centre, passive=passive).lengths
+        return self.lengths(theta, centre)
+
+    def check_pose(self, theta, centre=None, passive: bool = False) -> PoseReport:
+        """PoseReport if theta is a usable pose; ModelRangeError naming the violated limit otherwise."""
+        g = self.geometry
+        th = _vec3(theta, "theta")
+        if abs(th[1]) > g.euler_y_max:
+            raise ModelRangeError(
+                f"theta y = {math.degrees(th[1]):.2f} deg is outside the allowed range "
+                f"[-{math.degrees(g.euler_y_max):.1f}, {math.degrees(g.euler_y_max):.1f}] deg (XYZ Euler gimbal lock at 90 deg)")
+        rep = self.pose(th, centre)
+        for i, li in enumerate(rep.lengths):
+            if li < g.length_min[i] or li > g.length_max[i]:
+                raise ModelRangeError(
+                    f"pose ({_deg3(th)}) deg is outside the workspace: actuator {i + 1} length {li:.4f} m is past "
+                    f"its stroke limits [{g.length_min[i]:.4f}, {g.length_max[i]:.4f}] m")
+        if not rep.condition <= g.condition_max:
+            raise ModelRangeError(
+                f"pose ({_deg3(th)}) deg is singular or near-singular: condition number of J = {rep.condition:.4g} "
+                f"exceeds the allowed maximum {g.condition_max:g}")
+        if passive:
+            a = np.abs(rep.ujoint_angles)
+            if np.any(a > g.ujoint_max):
+                i, j = np.unravel_index(np.argmax(a), a.shape)
+                raise ModelRangeError(
+                    f"pose ({_deg3(th)}) deg: universal joint {i + 1} angle {'alpha' if j == 0 else 'beta'} = "
+                    f"{math.degrees(rep.ujoint_angles[i, j]):.1f} deg is outside [-{math.degrees(g.ujoint_max):.0f}, "
+                    f"{math.degrees(g.ujoint_max):.0f}] deg")
+            bad = np.flatnonzero((rep.sjoint_ac_angle < g.sjoint_ac_min) | (rep.sjoint_ac_angle > g.sjoint_ac_max))
+            if bad.size:
+                i = int(bad[0])
+                raise ModelRangeError(
+                    f"pose ({_deg3(th)}) deg: spherical-joint complex {i + 1} angle(a, c) = "
+                    f"{math.degrees(rep.sjoint_ac_angle[i]):.1f} deg is outside [{math.degrees(g.sjoint_ac_min):.0f}, "
+                    f"{math.degrees(g.sjoint_ac_max):.0f}] deg")
+        return rep
+
+    # ---- forward kinematics ---------------------------------------------------------------
+    def forward_kinematics(self, lengths, theta0=None, centre=None, *, tol: float = 1e-11,
+                           residual_tol: float = 1e-6, max_iter: int = 50,
+                           max_step: float = 0.3) -> np.ndarray:
+        """Euler angles (rad) from measured actuator lengths (m), Levenberg-Marquardt on (8.54).
+
+        ``residual_tol`` (m): largest accepted RMS length residual. Raises ModelRangeError if a
+        length is past its stroke limits and SolverError if the iteration does not converge to a
+        pose that reproduces the lengths (no solution near ``theta0``, inconsistent lengths, or
+        the Euler representation's gimbal lock)."""
+        g = self.geometry
+        lm = np.asarray(lengths, dtype=float).ravel()
+        if lm.shape != (g.n_links,) or not np.all(np.isfinite(lm)):
+            raise ModelRangeError(f"lengths: expected {g.n_links} finite values (m), got {np.asarray(lengths).tolist()}")
+        for i, li in enumerate(lm):
+            if li < g.length_min[i] - 1e-9 or li > g.length_max[i] + 1e-9:
+                raise ModelRangeError(f"lengths[{i}] = {li:.4f} m is past actuator {i + 1}'s stroke limits "
+                                      f"[{g.length_min[i]:.4f}, {g.length_max[i]:.4f}] m")
+        th = np.zeros(3) if theta0 is None else _vec3(theta0, "theta0")
+        c = self._centre(centre)
+        mu = 1e-3
+        l, J = (np.asarray(v) for v in self.f_ik_jacobian(th, c))
+        r = l.ravel() - lm
+        cost = 0.5 * r @ r
+        for it in range(max_iter):
+            JTJ, g_ = J.T @ J, J.T @ r
+            step = np.linalg.solve(JTJ + mu * np.diag(np.diag(JTJ) + 1e-12), -g_)
+            step *= min(1.0, max_step / max(np.linalg.norm(step), 1e-300))   # trust region
+            th_new = th + step
+            if abs(th_new[1]) > g.euler_y_max or np.any(np.abs(th_new) > math.pi):
+                raise SolverError(
+                    f"forward kinematics diverged from theta0 = ({_deg3(np.zeros(3) if theta0 is None else theta0)}) deg "
+                    f"to ({_deg3(th_new)}) deg, outside the Euler-angle domain (|x|, |z| <= 180 deg, "
+                    f"|y| <= {math.degrees(g.euler_y_max):.0f} deg); the lengths {lm.round(5).tolist()} m may be unreachable")
+            l_new, J_new = (np.asarray(v) for v in self.f_ik_jacobian(th_new, c))
+            r_new = l_new.ravel() - lm
+            cost_new = 0.5 * r_new @ r_new
+            if cost_new <= cost:
+                stalled = cost - cost_new <= 1e-12 * cost
+                th, J, r, cost = th_new, J_new, r_new, cost_new
+                mu = max(mu / 10, 1e-12)
+                if np.max(np.abs(step)) < tol or cost < 1e-30 or stalled:
+                    break
+            else:
+                mu *= 10
+                if mu > 1e8:
+                    break
+        else:
+            raise SolverError(f"forward kinematics did not converge in {max_iter} iterations from theta0 = "
+                              f"({_deg3(np.zeros(3) if theta0 is None else theta0)}) deg; RMS length residual "
+                              f"{math.sqrt(2 * cost / g.n_links):.3g} m")
+        rms = math.sqrt(2 * cost / g.n_links)
+        if not rms <= residual_tol:
+            raise SolverError(
+                f"forward kinematics from theta0 = ({_deg3(np.zeros(3) if theta0 is None else theta0)}) deg "
+                f"stopped at ({_deg3(th)}) deg with RMS length residual {rms:.3g} m > {residual_tol:.3g} m: "
+                f"the lengths {lm.round(5).tolist()} m are not reachable by a rotation about the centre")
+        if abs(th[1]) > g.euler_y_max or condition_number(J) > g.condition_max:
+            raise SolverError(f"forward kinematics converged to ({_deg3(th)}) deg, a singular pose or one past "
+                              f"|y| = {math.degrees(g.euler_y_max):.0f} deg; start closer to the expected pose")
+        return th
+
+    def fk_function(self, n_iter: int = 3, name: str = "platform_fk_gn") -> ca.Function:
+        """CasADi Function (l_meas, theta0, centre) -> (theta, residual_rms) doing ``n_iter``
+        Gauss-Newton steps (8.55), unrolled: one call per control step, code-generatable.
+        Warm-start from the previous sample; check ``residual_rms``."""
+        n = self.geometry.n_links
+        lm = ca.SX.sym("l_meas", n)
+        th0 = ca.SX.sym("theta0", 3)
+        c = ca.SX.sym("centre", 3)
+        th = th0
+        for _ in range(n_iter):
+            l, J = self.f_ik_jacobian(th, c)
+            th = th + ca.solve(ca.mtimes(J.T, J), ca.mtimes(J.T, lm - l))
+        l = self.f_lengths(th, c)
+        rms = ca.sqrt(ca.sumsqr(l - lm) / n)
+        return ca.Function(name, [lm, th0, c], [th, rms], ["l_meas", "theta0", "centre"], ["theta", "residual_rms"])
+
+    def control_function(self, n_iter: int = 2, name: str = "platform_control_step") -> ca.Function:
+        """One control step's kinematics in a single Function: (l_meas, theta_prev, centre) ->
+        (theta, residual_rms, J, J_pinv_T (n x 3), v0 (unit null vector of J^T, sum > 0), v_z
+        (z components of the link unit vectors))."""
+        n = self.geometry.n_links
+        fk = self.fk_function(n_iter)
+        lm, th0, c = ca.SX.sym("l_meas", n), ca.SX.sym("theta_prev", 3), ca.SX.sym("centre", 3)
+        th, rms = fk(lm, th0, c)
+        out = self.f_kinematics(th, c)
+        J, Lhat = out[1], out[3]
+        JpT = ca.mtimes(J, ca.inv(ca.mtimes(J.T, J)))           # (J^+)^T = J (J^T J)^-1
+        # Null vector of J^T (n = 4): cofactor construction, no SVD needed symbolically.
+        if n == 4:
+            cols = [J[[k for k in range(4) if k != i], :] for i in range(4)]
+            v = ca.vertcat(*[(-1) ** i * ca.det(cols[i]) for i in range(4)])
+            v = v / ca.norm_2(v)
+            v = v * ca.sign(ca.sum1(v) + 1e-300)
+        else:
+            v = ca.DM.zeros(n, 1)
+        return ca.Function(name, [lm, th0, c], [th, rms, J, JpT, v, Lhat[:, 2]],
+                           ["l_meas", "theta_prev", "centre"], ["theta", "residual_rms", "J", "J_pinv_T", "v0", "v_z"])
+
+    # ---- batch evaluation -----------------------------------------------------------------
+    @functools.lru_cache(maxsize=8)
+    def _mapped(self, n_points: int) -> ca.Function:
+        return self.f_kinematics.map(n_points, "serial")
+
+    def evaluate_batch(self, thetas: np.ndarray, centre=None) -> dict[str, np.ndarray]:
+        """Kinematics at many poses (N x 3, rad) through one mapped casadi.Function call."""
+        thetas = np.asarray(thetas, dtype=float).reshape(-1, 3)
+        N, n = thetas.shape[0], self.geometry.n_links
+        out = self._mapped(N)(thetas.T, np.repeat(self._centre(centre)[:, None], N, axis=1))
+        l = np.asarray(out[0]).T                                   # N x n
+        J = np.asarray(out[1]).reshape(n, N, 3, order="F").transpose(1, 0, 2)   # N x n x 3
+        uj = np.asarray(out[4]).reshape(n, N, 2, order="F").transpose(1, 0, 2)
+        ac = np.asarray(out[5]).T
+        return {"l": l, "J": J, "ujoint": uj, "sjoint_ac": ac}
+
+    def feasible_batch(self, thetas: np.ndarray, centre=None, passive: bool = False):
+        """(feasible mask, condition numbers) at N poses: stroke limits (and passive joint limits)."""
+        g = self.geometry
+        ev = self.evaluate_batch(thetas, centre)
+        ok = np.all((ev["l"] >= g.length_min) & (ev["l"] <= g.length_max), axis=1)
+        if passive:
+            ok &= np.all(np.abs(ev["ujoint"]) <= g.ujoint_max, axis=(1, 2))
+            ok &= np.all((ev["sjoint_ac"] >= g.sjoint_ac_min) & (ev["sjoint_ac"] <= g.sjoint_ac_max), axis=1)
+        s = np.linalg.svd(ev["J"], compute_uv=False)
+        with np.errstate(divide="ignore"):
+            cond = np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
+        return ok, cond, ev["J"]
+
+
+def condition_number(J: np.ndarray) -> float:
+    """2-norm condition number of J (inf when rank deficient)."""
+    s = np.linalg.svd(np.asarray(J, dtype=float), compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 1e-14 * max(s[0], 1e-300) else math.inf
+
+
+def is_singular(J: np.ndarray, condition_max: float = 50.0) -> bool:
+    """True where the pose is singular or of low manipulability (cond(J) > condition_max, Sec. 3.3)."""
+    return not condition_number(J) <= condition_max
+
+
+def null_vector(J: np.ndarray) -> np.ndarray:
+    """Unit null vector v0 of J^T (n = 4), sign chosen so that sum(v0) > 0."""
+    U, s, _ = np.linalg.svd(np.asarray(J, dtype=float))
+    v = U[:, -1]
+    return v if v.sum() >= 0 else -v
+
+
+def pinv_left(J: np.ndarray) -> np.ndarray:
+    """J^+ = (J^T J)^-1 J^T (7.7), 3 x n."""
+    J = np.asarray(J, dtype=float)
+    return np.linalg.solve(J.T @ J, J.T)
+
+
+def _vec3(theta, name: str) -> np.ndarray:
+    arr = np.asarray(theta, dtype=float).ravel()
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ModelRangeError(f"{name}: expected 3 finite Euler angles (rad), got {np.asarray(theta).tolist()}")
+    return arr
+
+
+def _deg3(th) -> str:
+    return ", ".join(f"{math.degrees(float(v)):.2f}" for v in np.asarray(th).ravel())
+
+
+@functools.lru_cache(maxsize=4)
+def _default_platform_cached(path: str) -> tuple[PlatformData, Platform]:
+    data = load_platform(path)
+    return data, Platform(data.geometry)
+
+
+def default_platform(path: str | os.PathLike | None = None) -> tuple[PlatformData, Platform]:
+    """(PlatformData, Platform) for a data file (default data/platform.yaml), cached."""
+    p = Path(path) if path is not None else DEFAULT_PLATFORM_FILE
+    return _default_platform_cached(str(p.resolve()))
