@@ -133,15 +133,6 @@ PLAN_SCHEMA = {
 
 
 # --- conventions -------------------------------------------------------------------------------
-def euler_xyz_from_R(R):
-    """XYZ intrinsic Euler angles (R = Rx Ry Rz, design.md) from a rotation matrix; works on
-    numpy arrays and casadi expressions alike."""
-    y = ca.asin(ca.fmin(ca.fmax(R[0, 2], -1.0), 1.0))
-    x = ca.atan2(-R[1, 2], R[2, 2])
-    z = ca.atan2(-R[0, 1], R[0, 0])
-    return ca.vertcat(x, y, z)
-
-
 def model_data_hash(model) -> str:
     """A hash of the data defining a model: its parameter names and values, ranges, side, axes and
     interaction point. Two models with the same hash give the same statics."""
@@ -166,6 +157,8 @@ class FootKinematics:
     @classmethod
     def from_model(cls, model) -> "FootKinematics":
         q = ca.SX.sym("q", 2)
+        from biomech.kinematics import euler_xyz_from_R  # noqa: PLC0415  (the one definition)
+
         e = euler_xyz_from_R(model.f_foot_rotation(q))
         return cls(ca.Function("foot_euler", [q], [e, ca.jacobian(e, q)]))
 
@@ -196,25 +189,17 @@ class PlatformKinematics:
         return np.asarray(self._jacobian(np.asarray(euler, float)), dtype=float).reshape(self.n_links, 3)
 
 
-def default_platform() -> PlatformKinematics:
-    """The platform of ``robot_interface.platform`` (data/platform.yaml)."""
+def default_platform(path=None) -> PlatformKinematics:
+    """The platform of ``robot_interface.platform`` (data/platform.yaml by default)."""
     try:
         from robot_interface import platform as rp  # noqa: PLC0415
     except ImportError as exc:
         raise AnkleRehabError(f"platform kinematics (robot_interface.platform) not available: {exc}") from None
-    plat = rp.load_platform()
-    lim = getattr(plat, "length_limits", None) or (getattr(plat, "length_min", None), getattr(plat, "length_max", None))
-
-    def lengths(e):
-        out = rp.inverse_kinematics(plat, e) if hasattr(rp, "inverse_kinematics") else plat.inverse_kinematics(e)
-        return out.lengths if hasattr(out, "lengths") else (out[1] if isinstance(out, tuple) else out)
-
-    def jac(e):
-        return rp.jacobian(plat, e) if hasattr(rp, "jacobian") else plat.jacobian(e)
-
-    n = len(lengths(np.zeros(3)))
-    rng = tuple(float(v) for v in lim) if lim and None not in lim else None
-    return PlatformKinematics(lengths, jac, n, length_range=rng, source="robot_interface.platform")
+    data, plat = rp.default_platform(path)
+    g = plat.geometry
+    rng = (float(np.max(g.length_min)), float(np.min(g.length_max)))
+    return PlatformKinematics(plat.lengths, plat.jacobian, g.n_links, length_range=rng,
+                              source=f"robot_interface.platform ({Path(data.path).name} v{data.version})")
 
 
 # --- building ------------------------------------------------------------------------------------
