@@ -1,0 +1,77 @@
+"""``anklerehab sensitivity``: the thesis's sensitivity analysis (Sec. 6.2) and its extensions.
+
+Degrees on the command line; see :mod:`optimize.sensitivity_report` for the files written.
+"""
+from __future__ import annotations
+
+import click
+
+from anklerehab.errors import AnkleRehabError
+from optimize import sensitivity as sens
+from optimize import sensitivity_report as report
+from optimize import sensitivity_sweep as sweep
+
+
+def load_problem(parameters):
+    """The default ankle model's static response (a seam the tests replace with a small function)."""
+    return sens.problem_from_model(parameters=parameters or None)
+
+
+def _poses(ankle, subtalar):
+    if not ankle and not subtalar:
+        return sens.THESIS_POSES_DEG
+    if len(ankle) != len(subtalar):
+        raise AnkleRehabError(f"poses: give --ankle and --subtalar in pairs (got {len(ankle)} --ankle and "
+                              f"{len(subtalar)} --subtalar)")
+    return tuple(zip(ankle, subtalar))
+
+
+@click.command("sensitivity")
+@click.option("--ankle", "ankle", type=float, multiple=True, help="theta_a of a pose (deg, + = plantarflexion); repeat with --subtalar.")
+@click.option("--subtalar", "subtalar", type=float, multiple=True, help="theta_s of a pose (deg, + = inversion).")
+@click.option("--samples", type=int, default=sens.DEFAULT_SAMPLES, show_default=True,
+              help="Monte Carlo parameter sets (sobol: SALib base samples, rounded up to a power of two).")
+@click.option("--spread", type=float, default=sens.DEFAULT_SPREAD, show_default=True,
+              help="Relative half-width of the uniform parameter range, in (0, 1).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--method", type=click.Choice(report.METHODS), default="montecarlo", show_default=True)
+@click.option("--parameter", "parameters", multiple=True, help="Analyse only these parameters (e.g. 'l_tend0,SOL').")
+@click.option("--output", "outputs", multiple=True, help="Sobol outputs (default the six wrench elements; e.g. 't_lig,CFL').")
+@click.option("--grid-points", type=int, default=9, show_default=True, help="Pose grid size per joint (method map).")
+@click.option("--scheduler", default=None, help="Dask scheduler address (tcp://host:8786) or 'local' for a LocalCluster.")
+@click.option("--workers", type=int, default=None, help="Local processes (default: a pool only for large sweeps).")
+@click.option("--chunk-size", type=int, default=sweep.DEFAULT_CHUNK_SIZE, show_default=True)
+@click.option("--fresh", is_flag=True, help="Discard finished chunks of an earlier run in --out instead of resuming.")
+@click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
+@click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Output folder.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
+def sensitivity_command(ankle, subtalar, samples, spread, seed, method, parameters, outputs, grid_points,
+                        scheduler, workers, chunk_size, fresh, no_plots, no_progress, out_dir, as_json):
+    """Sensitivity of the minimal-norm holding wrench to the static model parameters."""
+    poses = _poses(ankle, subtalar)
+    # Cheap checks first, so bad input fails before the model is built.
+    sens.check_spread(spread)
+    sens.check_samples(samples)
+    if grid_points < 1:
+        raise AnkleRehabError(f"grid-points = {grid_points} is outside the allowed range [1, inf)")
+    problem = load_problem(list(parameters))
+    summary = report.run_report(problem, out_dir, poses, method, samples, spread, seed, scheduler=scheduler,
+                                workers=workers, chunk_size=chunk_size,
+                                sobol_outputs=list(outputs) or sens.WRENCH_NAMES, grid_points=grid_points,
+                                resume=not fresh, progress=not no_progress, plots=not no_plots)
+    if as_json:
+        from anklerehab.cli import emit_json
+
+        emit_json(summary)
+        return
+    click.echo(f"wrote {len(summary['files'])} files to {out_dir}")
+    for pose in summary["poses"]:
+        w = pose["nominal_wrench"]
+        click.echo(f"pose ({pose['ankle_deg']:g}, {pose['subtalar_deg']:g}) deg: nominal "
+                   + ", ".join(f"{k}={v:.4g}" for k, v in w.items()))
+    click.echo(summary["rest_length_dominance"]["statement"])
+
+
+def register(group) -> None:
+    group.add_command(sensitivity_command)
