@@ -33,49 +33,51 @@ def casadi_law(*static: str):
     """Decorator: make a CasADi expression builder callable with numbers too.
 
     ``static`` names keyword arguments that select the expression (strings, flags); they are part of
-    the cache key and are never symbolic. All other arguments are scalars.
+    the cache key and are never symbolic. All other arguments are scalars; an argument passed as
+    ``None`` (meaning "use the documented default rule") is also part of the cache key.
     """
 
     def deco(builder):
         sig = inspect.signature(builder)
-        numeric_names = [n for n in sig.parameters if n not in static]
+        scalar_names = [n for n in sig.parameters if n not in static]
 
         @functools.lru_cache(maxsize=None)
-        def _function(static_items):
-            syms = [ca.SX.sym(n) for n in numeric_names]
-            out = builder(**dict(zip(numeric_names, syms)), **dict(static_items))
+        def _function(static_items, present):
+            syms = [ca.SX.sym(n) for n in present]
+            kw = {n: None for n in scalar_names}
+            kw.update(zip(present, syms))
+            out = builder(**kw, **dict(static_items))
             outs = list(out) if isinstance(out, tuple) else [out]
-            return ca.Function(builder.__name__, syms, outs, numeric_names,
+            return ca.Function(builder.__name__, syms, outs, list(present),
                                [f"o{i}" for i in range(len(outs))]), isinstance(out, tuple)
 
         @functools.lru_cache(maxsize=64)
-        def _mapped(static_items, n):
-            return _function(static_items)[0].map(n)
+        def _mapped(static_items, present, n):
+            return _function(static_items, present)[0].map(n)
 
         @functools.wraps(builder)
         def wrapper(*args, **kwargs):
             bound = sig.bind(*args, **kwargs)
             bound.apply_defaults()
             vals = bound.arguments
-            static_items = tuple((k, vals[k]) for k in static)
-            nums = [vals[n] for n in numeric_names]
+            present = tuple(n for n in scalar_names if vals[n] is not None)
+            nums = [vals[n] for n in present]
             if any(isinstance(v, _SYMBOLIC) for v in nums):
                 return builder(**vals)
-            fun, is_tuple = _function(static_items)
+            static_items = tuple((k, vals[k]) for k in static)
+            fun, is_tuple = _function(static_items, present)
             arrs = np.broadcast_arrays(*[np.asarray(v, dtype=float) for v in nums])
-            shape = arrs[0].shape
+            shape = arrs[0].shape if arrs else ()
             n = int(np.prod(shape)) if shape else 1
             if n == 1:
                 res = fun(*[float(a.reshape(-1)[0]) for a in arrs])
             else:
-                res = _mapped(static_items, n)(*[a.reshape(1, -1) for a in arrs])
+                res = _mapped(static_items, present, n)(*[a.reshape(1, -1) for a in arrs])
             res = res if isinstance(res, tuple) else (res,)
             outs = [float(r) if not shape else np.asarray(r).reshape(shape) for r in res]
             return tuple(outs) if is_tuple else outs[0]
 
         wrapper.builder = builder       # the raw expression builder (for tests / introspection)
-        wrapper.function = lambda **st: _function(tuple((k, st.get(k, sig.parameters[k].default))
-                                                        for k in static))[0]
         return wrapper
 
     return deco
