@@ -765,8 +765,8 @@ class Platform:
         N, n = thetas.shape[0], self.geometry.n_links
         out = self._mapped(N)(thetas.T, np.repeat(self._centre(centre)[:, None], N, axis=1))
         l = np.asarray(out[0]).T                                   # N x n
-        J = np.asarray(out[1]).reshape(n, N, 3, order="F").transpose(1, 0, 2)   # N x n x 3
-        uj = np.asarray(out[4]).reshape(n, N, 2, order="F").transpose(1, 0, 2)
+        J = np.asarray(out[1]).reshape(n, N, 3).transpose(1, 0, 2)   # N x n x 3
+        uj = np.asarray(out[4]).reshape(n, N, 2).transpose(1, 0, 2)
         ac = np.asarray(out[5]).T
         return {"l": l, "J": J, "ujoint": uj, "sjoint_ac": ac}
 
