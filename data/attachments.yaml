@@ -1,0 +1,505 @@
+schema: anklerehab.attachments
+version: 1
+side: right
+description: anklerehab default ankle-foot force elements on the myo-sim right leg (built by geometry/build_default_attachments.py;
+  provenance in data/README.md)
+constants:
+  F_thres_N: {value: 500.0, unit: N, source: 'thesis Sec. 5.2.1 (F_thres = 500 N, near the largest ligament failure
+      load in Funk et al. 2000)'}
+ligaments:
+- name: ATaFL
+  description: anterior talofibular ligament
+  source: 'placed by geometry/place_default_ligaments.py: origin: anterior border of the lateral malleolus ~10 mm
+    proximal to its tip; insertion: talar body just anterior to the lateral malleolar facet, nearest lateral talus
+    point to a target 18 mm anteromedial of the origin (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc
+    18:557-569))'
+  points:
+  - bone: fibula
+    label: origin
+    position_m: [-0.004217, -0.393562, 0.018841]
+  - bone: talus
+    label: insertion
+    position_m: [0.021067, 0.004796, 0.009285]
+  params:
+    A_N: {value: 8.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could not
+        be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so that
+        F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL, CFL,
+        ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: PTaFL
+  description: posterior talofibular ligament
+  source: 'placed by geometry/place_default_ligaments.py: origin: malleolar (digital) fossa on the posteromedial
+    lateral malleolus; insertion: posterior talar process / lateral tubercle (most posterior talus point) (Golano
+    et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
+  points:
+  - bone: fibula
+    label: origin
+    position_m: [-0.024304, -0.392235, 0.016977]
+  - bone: talus
+    label: insertion
+    position_m: [-0.017534, -0.005773, -0.001672]
+  params:
+    A_N: {value: 12.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: CFL
+  description: calcaneofibular ligament
+  source: 'placed by geometry/place_default_ligaments.py: origin: anterior part of the lateral malleolar tip, below
+    the ATaFL; insertion: lateral calcaneal wall posterosuperior to the peroneal trochlea: nearest lateral-wall
+    point >= 8 mm posterior and >= 12 mm inferior to the tip (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc
+    18:557-569))'
+  points:
+  - bone: fibula
+    label: origin
+    position_m: [-0.010007, -0.401116, 0.023805]
+  - bone: foot
+    label: insertion
+    position_m: [0.029474, 0.022854, 0.015172]
+  params:
+    A_N: {value: 12.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: LTaCL
+  description: lateral talocalcaneal ligament
+  source: 'placed by geometry/place_default_ligaments.py: origin: lateral process of the talus; insertion: lateral
+    calcaneal surface anteroinferior to it, deep and parallel to the CFL (Golano et al. 2010 (Knee Surg Sports Traumatol
+    Arthrosc 18:557-569))'
+  points:
+  - bone: talus
+    label: origin
+    position_m: [0.004027, -0.013425, 0.019898]
+  - bone: foot
+    label: insertion
+    position_m: [0.057298, 0.018699, 0.012374]
+  params:
+    A_N: {value: 6.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could not
+        be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so that
+        F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL, CFL,
+        ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: ATCL
+  description: anterior talocalcaneal ligament
+  source: 'placed by geometry/place_default_ligaments.py: origin: inferolateral talar neck; insertion: dorsal calcaneus
+    at the anterior sinus tarsi, nearest calcaneal surface (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc
+    18:557-569))'
+  points:
+  - bone: talus
+    label: origin
+    position_m: [0.007911, -0.011994, 0.015886]
+  - bone: foot
+    label: insertion
+    position_m: [0.061096, 0.024088, 0.00809]
+  params:
+    A_N: {value: 6.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could not
+        be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so that
+        F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL, CFL,
+        ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: ITCL
+  description: interosseous talocalcaneal ligament
+  source: 'placed by geometry/place_default_ligaments.py: origin: sulcus tali between the posterior and middle facets;
+    insertion: opposite sulcus calcanei (nearest calcaneal surface) (Golano et al. 2010 (Knee Surg Sports Traumatol
+    Arthrosc 18:557-569))'
+  points:
+  - bone: talus
+    label: origin
+    position_m: [0.005111, -0.015023, 0.013639]
+  - bone: foot
+    label: insertion
+    position_m: [0.060856, 0.021914, 0.005499]
+  params:
+    A_N: {value: 15.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: TaNL
+  description: dorsal talonavicular ligament
+  source: 'placed by geometry/place_default_ligaments.py: origin: dorsal talar neck; insertion: dorsal navicular
+    (navicular is part of the foot mesh) (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
+  points:
+  - bone: talus
+    label: origin
+    position_m: [0.0126, 0.012131, -0.01688]
+  - bone: foot
+    label: insertion
+    position_m: [0.083869, 0.039717, -0.025104]
+  params:
+    A_N: {value: 6.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could not
+        be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so that
+        F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL, CFL,
+        ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: TiNL
+  description: tibionavicular ligament (deltoid, superficial)
+  source: 'placed by geometry/place_default_ligaments.py: origin: anterior colliculus of the medial malleolus; insertion:
+    navicular tuberosity, the most medial point of the midfoot just anterior to the talar head (Golano et al. 2010
+    (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
+  points:
+  - bone: tibia
+    label: origin
+    position_m: [0.013275, -0.381353, -0.023056]
+  - bone: foot
+    label: insertion
+    position_m: [0.083883, 0.031319, -0.038372]
+  params:
+    A_N: {value: 8.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could not
+        be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so that
+        F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL, CFL,
+        ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: TiCL
+  description: tibiocalcaneal ligament (deltoid, superficial)
+  source: 'placed by geometry/place_default_ligaments.py: origin: tip of the medial malleolus; insertion: sustentaculum
+    tali (most medial calcaneus below the talus) (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
+  points:
+  - bone: tibia
+    label: origin
+    position_m: [0.002113, -0.393971, -0.018331]
+  - bone: foot
+    label: insertion
+    position_m: [0.051526, 0.029098, -0.025334]
+  params:
+    A_N: {value: 15.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: ATiTL
+  description: anterior tibiotalar ligament (deltoid, deep)
+  source: 'placed by geometry/place_default_ligaments.py: origin: anterior colliculus of the medial malleolus; insertion:
+    medial talar neck (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
+  points:
+  - bone: tibia
+    label: origin
+    position_m: [0.013275, -0.381353, -0.023056]
+  - bone: talus
+    label: insertion
+    position_m: [0.017451, -0.000895, -0.020162]
+  params:
+    A_N: {value: 10.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+- name: PTiTL
+  description: posterior tibiotalar ligament (deltoid, deep)
+  source: 'placed by geometry/place_default_ligaments.py: origin: posterior colliculus / intercollicular groove
+    of the medial malleolus; insertion: posteromedial talar tubercle (Golano et al. 2010 (Knee Surg Sports Traumatol
+    Arthrosc 18:557-569))'
+  points:
+  - bone: tibia
+    label: origin
+    position_m: [-0.023078, -0.383211, -0.003174]
+  - bone: talus
+    label: insertion
+    position_m: [-0.014889, -0.004263, -0.007677]
+  params:
+    A_N: {value: 20.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    B: {value: 25.0, unit: '1', source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
+        not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
+        that F(10% strain) is ~50-250 N and F reaches F_thres = 500 N at 13-19% strain, stronger ligaments (PTaFL,
+        CFL, ITCL, TiCL, PTiTL) with larger A. Replace with Funk''s per-ligament fits.'}
+    prestrain: {value: 0.0, unit: '1', source: 'assumed: slack at the neutral pose, l0 = neutral length (spec ch5
+        2.3; results depend strongly on l0, see sensitivity analysis)'}
+    lambda1: {value: 0.75, unit: '1', source: thesis Sec. 5.2.1 (lambda1 = 0.75 for all ligaments)}
+    relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
+muscles:
+- name: GAS_MED
+  description: medial gastrocnemius
+  source: 'myo-sim sites (myolegs_tendon.xml path of the same muscle); femur origin mapped into the tibia frame
+    at the fixed knee angle; myo-sim''s wrapping cylinder (GasMed/GasLat_at_shank) is skipped: straight line femur
+    -> calcaneus'
+  points:
+  - {bone: tibia, label: origin, site: gasmed-P1_r}
+  - {bone: foot, label: insertion, site: gasmed-P2_r}
+  params:
+    F_max_N: {value: 1113.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); checked against a transcription of Delp 1990 Table
+        (delp90 parameter set)'}
+    optimal_fiber_length_m: {value: 0.06, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.39, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    pennation_rad: {value: 0.29670597, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (17 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
+- name: GAS_LAT
+  description: lateral gastrocnemius
+  source: 'myo-sim sites (myolegs_tendon.xml path of the same muscle); femur origin mapped into the tibia frame
+    at the fixed knee angle; myo-sim''s wrapping cylinder (GasMed/GasLat_at_shank) is skipped: straight line femur
+    -> calcaneus'
+  points:
+  - {bone: tibia, label: origin, site: gaslat-P1_r}
+  - {bone: foot, label: insertion, site: gaslat-P2_r}
+  params:
+    F_max_N: {value: 488.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); checked against a transcription of Delp 1990 Table
+        (delp90 parameter set)'}
+    optimal_fiber_length_m: {value: 0.064, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.38, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    pennation_rad: {value: 0.13962634, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (8 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
+- name: SOL
+  description: soleus
+  source: myo-sim sites (myolegs_tendon.xml path of the same muscle)
+  points:
+  - {bone: tibia, label: origin, site: soleus-P1_r}
+  - {bone: foot, label: insertion, site: soleus-P2_r}
+  params:
+    F_max_N: {value: 2839.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); checked against a transcription of Delp 1990 Table
+        (delp90 parameter set)'}
+    optimal_fiber_length_m: {value: 0.05, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.2814, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990; adjusted from gait2392 0.25 m: on the myo-sim path (L = 0.3228 m)
+        the gait2392 value gives neutral l_ce/l_opt = 1.61, outside [0.5, 1.5]; l_ts = L_myo - (L_gait2392 - l_ts)
+        keeps the gait2392 neutral fibre length (L_gait2392 = 0.2914 m from the gait2392 path points)'}
+    pennation_rad: {value: 0.43633231, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (25 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
+- name: TIBPOST
+  description: tibialis posterior
+  source: myo-sim sites (myolegs_tendon.xml path of the same muscle)
+  points:
+  - {bone: tibia, label: origin, site: tibpost-P1_r}
+  - {bone: tibia, label: via1, site: tibpost-P2_r}
+  - {bone: foot, label: via2, site: tibpost-P3_r}
+  - {bone: foot, label: insertion, site: tibpost-P4_r}
+  params:
+    F_max_N: {value: 1270.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); inferred from gait2392 F_max / its documented
+        scale factor (spec ch5 3.3); not re-checked'}
+    optimal_fiber_length_m: {value: 0.031, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.2844, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990; adjusted from gait2392 0.31 m: on the myo-sim path (L = 0.3198 m)
+        the gait2392 value gives neutral l_ce/l_opt = 0.32, outside [0.5, 1.5]; l_ts = L_myo - (L_gait2392 - l_ts)
+        keeps the gait2392 neutral fibre length (L_gait2392 = 0.3454 m from the gait2392 path points)'}
+    pennation_rad: {value: 0.20943951, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (12 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
+- name: FLEXDIG
+  description: flexor digitorum longus
+  source: myo-sim sites (myolegs_tendon.xml path of the same muscle)
+  points:
+  - {bone: tibia, label: origin, site: fdl-P1_r}
+  - {bone: tibia, label: via1, site: fdl-P2_r}
+  - {bone: foot, label: via2, site: fdl-P3_r}
+  - {bone: foot, label: via3, site: fdl-P4_r}
+  - {bone: foot, label: via4, site: fdl-P5_r}
+  - {bone: toes, label: via5, site: fdl-P6_r}
+  - {bone: toes, label: via6, site: fdl-P7_r}
+  - {bone: toes, label: insertion, site: fdl-P8_r}
+  params:
+    F_max_N: {value: 310.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); inferred from gait2392 F_max / its documented
+        scale factor (spec ch5 3.3); not re-checked'}
+    optimal_fiber_length_m: {value: 0.034, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.4, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    pennation_rad: {value: 0.12217305, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (7 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
+- name: TIBANT
+  description: tibialis anterior
+  source: myo-sim sites (myolegs_tendon.xml path of the same muscle)
+  points:
+  - {bone: tibia, label: origin, site: tibant-P1_r}
+  - {bone: tibia, label: via1, site: tibant-P2_r}
+  - {bone: tibia, label: via2, site: tibant-P3_r}
+  - {bone: foot, label: insertion, site: tibant-P4_r}
+  params:
+    F_max_N: {value: 603.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); checked against a transcription of Delp 1990 Table
+        (delp90 parameter set)'}
+    optimal_fiber_length_m: {value: 0.098, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.223, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    pennation_rad: {value: 0.08726646, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (5 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
+- name: PERBREV
+  description: peroneus brevis
+  source: myo-sim sites (myolegs_tendon.xml path of the same muscle)
+  points:
+  - {bone: tibia, label: origin, site: perbrev-P1_r}
+  - {bone: tibia, label: via1, site: perbrev-P2_r}
+  - {bone: tibia, label: via2, site: perbrev-P3_r}
+  - {bone: foot, label: via3, site: perbrev-P4_r}
+  - {bone: foot, label: insertion, site: perbrev-P5_r}
+  params:
+    F_max_N: {value: 348.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); inferred from gait2392 F_max / its documented
+        scale factor (spec ch5 3.3); not re-checked'}
+    optimal_fiber_length_m: {value: 0.05, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.161, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    pennation_rad: {value: 0.08726646, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (5 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
+- name: PERLONG
+  description: peroneus longus
+  source: myo-sim sites (myolegs_tendon.xml path of the same muscle)
+  points:
+  - {bone: tibia, label: origin, site: perlong-P1_r}
+  - {bone: tibia, label: via1, site: perlong-P2_r}
+  - {bone: tibia, label: via2, site: perlong-P3_r}
+  - {bone: foot, label: via3, site: perlong-P4_r}
+  - {bone: foot, label: via4, site: perlong-P5_r}
+  - {bone: foot, label: via5, site: perlong-P6_r}
+  - {bone: foot, label: insertion, site: perlong-P7_r}
+  params:
+    F_max_N: {value: 754.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); checked against a transcription of Delp 1990 Table
+        (delp90 parameter set)'}
+    optimal_fiber_length_m: {value: 0.049, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.345, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    pennation_rad: {value: 0.17453293, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (10 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
+- name: PERTERT
+  description: peroneus tertius
+  source: 'myo-sim has no peroneus tertius: gait2392 path points mapped into the myo-sim tibia frame by aligning
+    the ankle centres (calcn frames coincide), origin/insertion snapped to the myo-sim bones (geometry/build_default_attachments.py)'
+  points:
+  - bone: fibula
+    label: origin
+    position_m: [-0.014402, -0.250688, 0.022081]
+    note: gait2392 point moved 5.5 mm onto the myo-sim fibula surface
+  - bone: tibia
+    label: via1
+    position_m: [0.0129, -0.3769, 0.0159]
+    note: via point (superior extensor retinaculum), off the bone surface by design
+  - bone: foot
+    label: insertion
+    position_m: [0.08571, 0.022754, 0.029903]
+    note: gait2392 point moved 0.0 mm onto the myo-sim foot surface
+  params:
+    F_max_N: {value: 90.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); inferred from gait2392 F_max / its documented
+        scale factor (spec ch5 3.3); not re-checked'}
+    optimal_fiber_length_m: {value: 0.079, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.1, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    pennation_rad: {value: 0.2268928, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (13 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
+- name: EXTDIG
+  description: extensor digitorum longus
+  source: myo-sim sites (myolegs_tendon.xml path of the same muscle)
+  points:
+  - {bone: tibia, label: origin, site: edl-P1_r}
+  - {bone: tibia, label: via1, site: edl-P2_r}
+  - {bone: foot, label: via2, site: edl-P3_r}
+  - {bone: foot, label: via3, site: edl-P4_r}
+  - {bone: toes, label: via4, site: edl-P5_r}
+  - {bone: toes, label: insertion, site: edl-P6_r}
+  params:
+    F_max_N: {value: 341.0, unit: N, source: 'Delp SL et al. 1990, IEEE Trans Biomed Eng 37:757-767 (unscaled F_max;
+        OpenSim gait2392 scales it by 1.25-2.0 for some muscles); inferred from gait2392 F_max / its documented
+        scale factor (spec ch5 3.3); not re-checked'}
+    optimal_fiber_length_m: {value: 0.102, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990'}
+    tendon_slack_length_m: {value: 0.345, unit: m, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990'}
+    pennation_rad: {value: 0.13962634, unit: rad, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody, CC
+        BY 3.0), based on Delp et al. 1990 (8 deg)'}
+    max_contraction_velocity: {value: 10.0, unit: l_opt/s, source: 'OpenSim gait2392 (opensim-models Gait2392_Simbody,
+        CC BY 3.0), based on Delp et al. 1990 (max_contraction_velocity = 10)'}
