@@ -39,6 +39,8 @@ def _poses(ankle, subtalar):
 @click.option("--output", "outputs", multiple=True, help="Sobol outputs (default the six wrench elements; e.g. 't_lig,CFL').")
 @click.option("--grid-points", type=int, default=9, show_default=True, help="Pose grid size per joint (method map).")
 @click.option("--scheduler", default=None, help="Dask scheduler address (tcp://host:8786) or 'local' for a LocalCluster.")
+@click.option("--connect-timeout", type=float, default=sweep.DEFAULT_CONNECT_TIMEOUT_S, show_default=True,
+              help="Seconds to wait for the Dask scheduler before giving up.")
 @click.option("--workers", type=int, default=None, help="Local processes (default: a pool only for large sweeps).")
 @click.option("--chunk-size", type=int, default=sweep.DEFAULT_CHUNK_SIZE, show_default=True)
 @click.option("--fresh", is_flag=True, help="Discard finished chunks of an earlier run in --out instead of resuming.")
@@ -47,7 +49,7 @@ def _poses(ankle, subtalar):
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Output folder.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 def sensitivity_command(ankle, subtalar, samples, spread, seed, method, parameters, outputs, grid_points,
-                        scheduler, workers, chunk_size, fresh, no_plots, no_progress, out_dir, as_json):
+                        scheduler, connect_timeout, workers, chunk_size, fresh, no_plots, no_progress, out_dir, as_json):
     """Sensitivity of the minimal-norm holding wrench to the static model parameters."""
     poses = _poses(ankle, subtalar)
     # Cheap checks first, so bad input fails before the model is built.
@@ -57,7 +59,7 @@ def sensitivity_command(ankle, subtalar, samples, spread, seed, method, paramete
         raise AnkleRehabError(f"grid-points = {grid_points} is outside the allowed range [1, inf)")
     problem = load_problem(list(parameters))
     summary = report.run_report(problem, out_dir, poses, method, samples, spread, seed, scheduler=scheduler,
-                                workers=workers, chunk_size=chunk_size,
+                                workers=workers, chunk_size=chunk_size, connect_timeout_s=connect_timeout,
                                 sobol_outputs=list(outputs) or sens.WRENCH_NAMES, grid_points=grid_points,
                                 resume=not fresh, progress=not no_progress, plots=not no_plots)
     if as_json:

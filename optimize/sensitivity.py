@@ -286,14 +286,15 @@ def _sweep_settings(problem: SensitivityProblem, method: str, **extra) -> dict:
 def monte_carlo(problem: SensitivityProblem, poses=None, n_samples: int = DEFAULT_SAMPLES,
                 spread: float = DEFAULT_SPREAD, seed: int = 0, *, scheduler=None, workers=None,
                 chunk_size: int = sweep.DEFAULT_CHUNK_SIZE, out_dir=None, resume: bool = True,
-                progress: bool = False, on_chunk=None) -> MonteCarloResult:
+                progress: bool = False, on_chunk=None,
+                connect_timeout_s: float = sweep.DEFAULT_CONNECT_TIMEOUT_S) -> MonteCarloResult:
     """Outputs for ``n_samples`` parameter sets (drawn once, up front) at each pose (rad; default the
     thesis poses). ``out_dir`` keeps finished chunks so an interrupted run can resume."""
     poses = problem.check_poses(poses_from_degrees(THESIS_POSES_DEG) if poses is None else poses)
     samples = draw_samples(problem, n_samples, spread, seed)
     y, stats = sweep.evaluate(problem.function, poses, samples, chunk_size=chunk_size, scheduler=scheduler,
                               workers=workers, out_dir=out_dir, resume=resume, progress=progress,
-                              description="monte carlo", on_chunk=on_chunk,
+                              description="monte carlo", on_chunk=on_chunk, connect_timeout_s=connect_timeout_s,
                               settings=_sweep_settings(problem, "montecarlo", n_samples=int(n_samples),
                                                        spread=float(spread), seed=int(seed)))
     return MonteCarloResult(poses, samples, y, nominal_outputs(problem, poses), problem.param_names,
@@ -462,7 +463,8 @@ def sobol_analyze(problem: SensitivityProblem, values: np.ndarray, spread: float
 def sobol_indices(problem: SensitivityProblem, output: str | Callable[[np.ndarray], np.ndarray] | Sequence[str] = "Fx",
                   poses=None, n_base: int = 1024, spread: float = DEFAULT_SPREAD, seed: int = 0, *,
                   scheduler=None, workers=None, chunk_size: int = sweep.DEFAULT_CHUNK_SIZE, out_dir=None,
-                  resume: bool = True, progress: bool = False) -> pd.DataFrame:
+                  resume: bool = True, progress: bool = False,
+                  connect_timeout_s: float = sweep.DEFAULT_CONNECT_TIMEOUT_S) -> pd.DataFrame:
     """First-order and total Sobol indices of scalar outputs over the +-spread box.
 
     ``output``: an output name (``"My"``, ``"t_lig,CFL"``), a list of names, or a callable
@@ -484,6 +486,7 @@ def sobol_indices(problem: SensitivityProblem, output: str | Callable[[np.ndarra
     poses = problem.check_poses(poses_from_degrees(THESIS_POSES_DEG) if poses is None else poses)
     y, _ = sweep.evaluate(problem.function, poses, X, chunk_size=chunk_size, scheduler=scheduler, workers=workers,
                           out_dir=out_dir, resume=resume, progress=progress, description="sobol",
+                          connect_timeout_s=connect_timeout_s,
                           settings=_sweep_settings(problem, "sobol", n_base=int(n_base), spread=float(spread),
                                                    seed=int(seed)))
     frames = []

@@ -50,6 +50,7 @@ def run_report(
     scheduler=None,
     workers=None,
     chunk_size: int = sweep.DEFAULT_CHUNK_SIZE,
+    connect_timeout_s: float = sweep.DEFAULT_CONNECT_TIMEOUT_S,
     sobol_outputs: Sequence[str] = sens.WRENCH_NAMES,
     grid_points: int = 9,
     resume: bool = True,
@@ -98,7 +99,7 @@ def run_report(
     if method == "montecarlo":
         mc = sens.monte_carlo(problem, poses, n_samples, spread, seed, scheduler=scheduler, workers=workers,
                               chunk_size=chunk_size, out_dir=out / "chunks" / "montecarlo", resume=resume,
-                              progress=progress)
+                              progress=progress, connect_timeout_s=connect_timeout_s)
         summary.update(samples=n_samples, sweep=mc.stats)
         files.append(_write_csv(mc.frame(0, ())[list(problem.param_names)], out / "samples.csv"))
         files.append(_write_csv(mc.summary(), out / "wrench_summary.csv"))
@@ -112,7 +113,7 @@ def run_report(
     elif method == "sobol":
         df = sens.sobol_indices(problem, list(sobol_outputs), poses, n_samples, spread, seed, scheduler=scheduler,
                                 workers=workers, chunk_size=chunk_size, out_dir=out / "chunks" / "sobol",
-                                resume=resume, progress=progress)
+                                resume=resume, progress=progress, connect_timeout_s=connect_timeout_s)
         summary.update(sobol_base_samples=1 << max(0, (n_samples - 1).bit_length()))
         files.append(_write_csv(df, out / "sobol.csv"))
         for i in range(len(poses)):
