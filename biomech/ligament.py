@@ -102,7 +102,9 @@ def elastic_force(eps, A, B, F_thres=F_THRES_DEFAULT):
     gives the zero branch for eps < 0.
     """
     ec = eps_crit.builder(A, B, F_thres)
-    e_exp = ca.fmin(ca.fmax(eps, 0.0), ec)
+    # if_else for the lower clamp: at eps = 0 the derivative is the eps >= 0 branch's A*B of (5.1)
+    # (casadi.fmax would give half of it at the tie). fmin's tie at ec is never selected.
+    e_exp = ca.fmin(ca.if_else(eps >= 0, eps, 0.0), ec)
     f_exp = A * (ca.exp(B * e_exp) - 1.0)
     f_lin = F_thres + B * (F_thres + A) * (eps - ec)
     return ca.if_else(eps >= ec, f_lin, f_exp)

@@ -37,6 +37,11 @@ TAU_DEACT_DEFAULT = 0.04  # s [ASSUMPTION, spec ch5 3.2] deactivation time const
 # --------------------------------------------------------------------------------------------------
 # OpenSim default curves as natural cubic splines (spec ch5 3.2, [EXT])
 # --------------------------------------------------------------------------------------------------
+def _clamp0(expr):
+    """max(expr, 0) with the derivative of expr at a tie (casadi.fmax would give half of it)."""
+    return ca.if_else(expr >= 0, expr, 0.0)
+
+
 @dataclass(frozen=True)
 class SplineCurve:
     """A natural cubic spline through data points, as one CasADi expression.
@@ -58,7 +63,7 @@ class SplineCurve:
         s = ca.SX.sym("x")
         expr = self.expression(s)
         object.__setattr__(self, "raw_function", ca.Function(self.name + "_raw", [s], [expr]))
-        object.__setattr__(self, "function", ca.Function(self.name, [s], [ca.fmax(expr, 0.0)]))
+        object.__setattr__(self, "function", ca.Function(self.name, [s], [_clamp0(expr)]))
 
     def expression(self, s, lo=-np.inf, hi=np.inf):
         """Unclamped spline expression at s. With (lo, hi), only the pieces overlapping [lo, hi]
@@ -145,8 +150,10 @@ def force_velocity(v_norm, a_f=A_F_DEFAULT, F_ecc=F_ECC_DEFAULT):
     shortening branch has one at v = a_f). f_v < 0 for v < -1 (faster than v_max) as printed.
     """
     alpha, beta = force_velocity_alpha_beta.builder(a_f, F_ecc)
-    vs = ca.fmin(v_norm, 0.0)
-    vl = ca.fmax(v_norm, 0.0)
+    # if_else clamps, not fmin/fmax: CasADi gives fmax a 1/2 derivative at the tie, which would
+    # halve the slope at v = 0
+    vs = ca.if_else(v_norm < 0, v_norm, 0.0)
+    vl = ca.if_else(v_norm >= 0, v_norm, 0.0)
     return ca.if_else(v_norm < 0, (1.0 + vs) / (1.0 - vs / a_f), (1.0 + alpha * vl) / (1.0 + beta * vl))
 
 
@@ -211,11 +218,11 @@ def fiber_velocity(l_mt, l_ce, activation, F_max, l_opt, l_ts, pennation, v_max=
     Ft = P - K
 
     # shortening: a x^2 + b x + c = 0 with a > 0, c <= 0
-    a_s, b_s, c_s = D / a_f, -(P / a_f + D + K), ca.fmin(Ft, 0.0)
+    a_s, b_s, c_s = D / a_f, -(P / a_f + D + K), ca.if_else(Ft < 0, Ft, 0.0)
     s_s = ca.sqrt(b_s * b_s - 4.0 * a_s * c_s)
     x_s = ca.if_else(b_s <= 0, 2.0 * c_s / ca.fmax(s_s - b_s, 1e-300), (-b_s - s_s) / (2.0 * a_s))
     # lengthening, multiplied by -1: a x^2 + b x + c = 0 with a > 0, c <= 0, root >= 0
-    a_l, b_l, c_l = D * beta, -(P * beta - D - K * alpha), -ca.fmax(Ft, 0.0)
+    a_l, b_l, c_l = D * beta, -(P * beta - D - K * alpha), -ca.if_else(Ft >= 0, Ft, 0.0)
     s_l = ca.sqrt(b_l * b_l - 4.0 * a_l * c_l)
     x_l = ca.if_else(b_l >= 0, 2.0 * c_l / ca.fmin(-b_l - s_l, -1e-300), (-b_l + s_l) / (2.0 * a_l))
     return v_max * ca.if_else(Ft < 0, x_s, x_l)
@@ -253,8 +260,8 @@ _EPS_T_MAX = _tendon_strain_max()
 
 def _build_static_solver():
     s = ca.SX.sym("s")
-    ft = ca.fmax(TENDON_CURVE.expression(s, 0.0, _EPS_T_MAX), 0.0)
-    fpe = ca.fmax(PASSIVE_FL_CURVE.expression(s, 1.0, np.inf), 0.0)
+    ft = _clamp0(TENDON_CURVE.expression(s, 0.0, _EPS_T_MAX))
+    fpe = _clamp0(PASSIVE_FL_CURVE.expression(s, 1.0, np.inf))
     FT = ca.Function("f_t_d", [s], [ft, ca.jacobian(ft, s)])
     FPE = ca.Function("f_pe_d", [s], [fpe, ca.jacobian(fpe, s)])
 

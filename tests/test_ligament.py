@@ -142,3 +142,11 @@ def test_numeric_broadcast_shapes():
     out = lig.elastic_force(eps, A, np.full((3, 4), B))
     assert out.shape == (3, 4)
     assert isinstance(lig.elastic_force(0.1, A, B), float)
+
+
+def test_derivative_at_rest_length_is_right_derivative():
+    # (5.1): the exponential applies for eps >= 0, so dF/deps(0) = A B (not a min/max tie artefact)
+    e = ca.SX.sym("e")
+    d = ca.Function("d", [e], [ca.jacobian(lig.elastic_force(e, A, B), e)])
+    assert float(d(0.0)) == pytest.approx(A * B, rel=1e-14)
+    assert float(d(-1e-9)) == 0.0
