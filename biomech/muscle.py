@@ -305,13 +305,15 @@ _STATIC_SOLVER = _build_static_solver()
 
 
 @casadi_law()
-def static_passive_fiber_length(l_mt, l_opt, l_ts, pennation):
+def static_passive_fiber_length(l_mt, F_max, l_opt, l_ts, pennation):
     """Fibre length l_ce [m] of the passive MTU at rest: f_t(l_mt - l_ce cos(theta)) = f_pe(l_ce) cos(theta).
 
-    Activation 0 and l_ce_dot = 0 (spec ch5 3.2). F_max cancels. If l_mt <= l_ts + l_opt cos(theta)
+    Activation 0 and l_ce_dot = 0 (spec ch5 3.2). F_max cancels from the equilibrium; it is an
+    (unused) argument only so that the signature matches static_passive_force. If l_mt <= l_ts + l_opt cos(theta)
     the MTU is slack (force 0, l_ce not unique); then [ASSUMPTION] the tendon sits at its slack length
     and l_ce = (l_mt - l_ts)/cos(theta), which is continuous with the taut solution at the boundary.
     """
+    del F_max  # cancels
     return _STATIC_SOLVER(l_mt, l_opt, l_ts, pennation)[0]
 
 

@@ -141,7 +141,7 @@ def test_fiber_velocity_symbolic_derivatives_finite_and_match_fd():
 # ---------------------------------------------------------------- static passive equilibrium
 def test_static_equilibrium_balances_and_matches_bracketed_root():
     l_mt = L_SLACK + np.linspace(1e-6, 0.06, 40)
-    l_ce = mu.static_passive_fiber_length(l_mt, L_OPT, L_TS, PEN)
+    l_ce = mu.static_passive_fiber_length(l_mt, F_MAX, L_OPT, L_TS, PEN)
     F = mu.static_passive_force(l_mt, F_MAX, L_OPT, L_TS, PEN)
     ft = mu.tendon_force(l_mt, l_ce, F_MAX, L_TS, PEN)
     fpe = F_MAX * mu.passive_force_length(l_ce / L_OPT) * COS
@@ -158,9 +158,9 @@ def test_static_equilibrium_balances_and_matches_bracketed_root():
 def test_static_force_zero_when_slack_and_continuous():
     l_mt = L_SLACK - np.array([0.05, 0.01, 1e-9, 0.0])
     assert np.all(mu.static_passive_force(l_mt, F_MAX, L_OPT, L_TS, PEN) == 0.0)
-    l_ce = mu.static_passive_fiber_length(l_mt, L_OPT, L_TS, PEN)
+    l_ce = mu.static_passive_fiber_length(l_mt, F_MAX, L_OPT, L_TS, PEN)
     np.testing.assert_allclose(l_ce, (l_mt - L_TS) / COS, rtol=1e-14)   # tendon at slack length
-    above = mu.static_passive_fiber_length(L_SLACK + 1e-9, L_OPT, L_TS, PEN)
+    above = mu.static_passive_fiber_length(L_SLACK + 1e-9, F_MAX, L_OPT, L_TS, PEN)
     assert above == pytest.approx(L_OPT, abs=1e-8)
 
 
@@ -174,7 +174,7 @@ def test_static_robust_over_gait2392_parameter_ranges():
         for d in np.concatenate([np.geomspace(1e-10, 0.3, 60), np.linspace(0.0, 0.08, 60)]):
             rows.append((lts + lo * np.cos(pen) + d, lo, lts, pen))
     l_mt, lo, lts, pen = np.array(rows).T
-    l_ce = mu.static_passive_fiber_length(l_mt, lo, lts, pen)
+    l_ce = mu.static_passive_fiber_length(l_mt, 1.0, lo, lts, pen)
     ft = mu.tendon_force(l_mt, l_ce, 1.0, lts, pen)
     fpe = mu.passive_force_length(l_ce / lo) * np.cos(pen)
     assert np.all(np.isfinite(l_ce))
