@@ -190,6 +190,23 @@ def uniform_length_points(P, n_points: int, n_sub: int = 16, n_gauss: int = 4):
     return mid, dgam
 
 
+def gauss_points(P, n_sub: int = 6, n_gauss: int = 4):
+    """Gauss-Legendre quadrature of a path integral ∫ g(θ) dγ = ∫ g(θ(λ)) |dθ/dλ| dλ (6.22):
+    every key segment split into n_sub pieces of local parameter with n_gauss nodes each. Returns
+    (node positions M x 2, weights M x 1 including |dθ/dλ| dλ), smooth in the key points."""
+    sp = parts(P)
+    tg, wg = _gauss01(n_gauss)
+    pos, wts = [], []
+    for j in range(1, sp.n_segments + 1):
+        h = sp.lam[j] - sp.lam[j - 1]
+        for i in range(n_sub):
+            for tk, wk in zip(tg, wg):
+                x, d = _hermite(sp, j, (i + tk) / n_sub)
+                pos.append(x)
+                wts.append(wk * h / n_sub * ca.sqrt(ca.sumsqr(d) + _EPS2))
+    return ca.vertcat(*pos), ca.vertcat(*wts)
+
+
 class KeypointSpline:
     """Numeric view of a key-point spline (numpy in, numpy out), for plots, plans and tests."""
 

@@ -1,0 +1,349 @@
+"""The thesis's key-point path optimisation (6.3.2) with Ipopt through CasADi.
+
+Cost (6.20)-(6.22): C = ∫ [t; μ]ᵀ W [t; μ] dγ along the path, with t the steady-state tensions of
+the force elements and μ = (|M_r,A|, |M_r,S|) the magnitudes of the ankle and subtalar reaction
+moments, all from the core model's ``f_static`` at each pose (called symbolically: exact
+derivatives, one definition). γ is the path length in the θa-θs plane in radians; the integral
+uses the thesis's segments of uniform path length (midpoint rule on ``n_quadrature`` pieces).
+
+Decision variables: the interior key points and the free coordinates of the end point. Constraints:
+(6.23) key points inside the bounds (the model's anatomical range by default); (6.24) each interior
+key point strictly closer to the end than the previous one; (6.25) every key point within δ of its
+nominal (straight-line) position; the end point's free coordinates within ``end_tolerance``.
+
+The NLP is built once (``SplinePathProblem``) and solved for any start, end, weights and model
+parameter vector, which are NLP parameters.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from anklerehab.errors import AnkleRehabError, ModelRangeError
+from optimize import spline
+
+MU_ANKLE, MU_SUBTALAR = "mu_A", "mu_S"
+
+# Thesis Table 6.3 (exact): W on ATaFL, CFL, LTaCL, PTaFL (1/N^2) and the two reaction moments (1/(Nm)^2)
+TABLE_6_3_WEIGHTS = MappingProxyType({
+    "ATaFL": (1 / 300) ** 2, "CFL": (1 / 600) ** 2, "LTaCL": (1 / 300) ** 2, "PTaFL": (1 / 550) ** 2,
+    MU_ANKLE: (1 / 10) ** 2, MU_SUBTALAR: (1 / 10) ** 2,
+})
+TABLE_6_3_START = (0.0, 0.0)
+TABLE_6_3_END = (math.radians(40.0), math.radians(25.0))
+THESIS_COST_RATIO = 0.6180 / 0.7846  # C_f / C_0 of Table 6.3
+
+SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass(frozen=True)
+class SplineSettings:
+    """Discretisation and the constraint settings that are not given in the thesis ([ASSUMPTION]s,
+    spec ch5/6 §10 #12): δ of (6.25), the margin of (6.24), the quadrature size."""
+
+    n_segments: int = 4
+    end_free: tuple[bool, bool] = (False, True)  # thesis: only the subtalar end angle varies
+    end_tolerance_rad: tuple[float, float] = (0.0, math.radians(5.0))
+    proximity_rad: float | None = math.radians(20.0)  # δ_j of (6.25); None: not imposed
+    progress_margin_rad2: float = 1e-6  # makes (6.24)'s strict inequality a usable constraint
+    # [EXTENSION] adjacent key points at least this fraction of the nominal spacing apart: without
+    # it key points can merge, which makes λ (and so the spline) degenerate; None: not imposed
+    min_spacing_fraction: float | None = 0.25
+    # "gauss": Gauss-Legendre in λ of (6.22), smooth in the key points, used by the optimiser;
+    # "uniform_length": the thesis's midpoint rule on n_quadrature segments of equal path length.
+    quadrature: str = "gauss"
+    n_quadrature: int = 100  # uniform_length: segments of uniform path length (spec: ~100)
+    n_sub: int = 16  # uniform_length: fine arc-length grid per key segment (γ and its inversion)
+    gauss_sub: int = 6  # gauss: pieces per key segment
+    gauss_nodes: int = 4  # gauss: nodes per piece
+    ipopt_tol: float = 1e-8
+    max_iter: int = 300
+
+    def __post_init__(self):
+        if not isinstance(self.n_segments, int) or self.n_segments < 2:
+            raise AnkleRehabError(f"segments = {self.n_segments!r}: need an integer >= 2 (the thesis uses 4)")
+        if self.quadrature not in ("gauss", "uniform_length"):
+            raise AnkleRehabError(f"quadrature = {self.quadrature!r}: allowed 'gauss', 'uniform_length'")
+        if self.n_quadrature < 4:
+            raise AnkleRehabError(f"n_quadrature = {self.n_quadrature}: need at least 4")
+        if self.proximity_rad is not None and not self.proximity_rad > 0:
+            raise AnkleRehabError(f"proximity_rad = {self.proximity_rad}: must be positive or None")
+
+
+@dataclass(frozen=True)
+class SplineResult:
+    """Plain data: everything a report, a plot or a plan needs."""
+
+    status: str
+    success: bool
+    keypoints_initial: np.ndarray
+    keypoints: np.ndarray
+    cost_initial: float
+    cost_final: float
+    iterations: int
+    solve_time_s: float
+    length_initial_rad: float
+    length_final_rad: float
+    weights: Mapping[str, float]
+    stats: Mapping = field(default_factory=dict)
+
+    @property
+    def ratio(self) -> float:
+        return self.cost_final / self.cost_initial
+
+    @property
+    def end_rad(self) -> np.ndarray:
+        return self.keypoints[-1]
+
+    def summary(self) -> dict:
+        return {
+            "status": self.status,
+            "success": self.success,
+            "cost_initial": self.cost_initial,
+            "cost_final": self.cost_final,
+            "ratio": self.ratio,
+            "iterations": self.iterations,
+            "solve_time_s": self.solve_time_s,
+            "end_deg": np.degrees(self.end_rad).tolist(),
+            "keypoints_deg": np.degrees(self.keypoints).tolist(),
+            "length_initial_deg": math.degrees(self.length_initial_rad),
+            "length_final_deg": math.degrees(self.length_final_rad),
+        }
+
+
+def element_names(model) -> tuple[str, ...]:
+    """Names a weight may refer to: the ligaments, the muscles and the two reaction moments."""
+    return tuple(model.ligament_names) + tuple(model.muscle_names) + (MU_ANKLE, MU_SUBTALAR)
+
+
+def weight_vector(model, weights: Mapping[str, float], where: str = "weights") -> np.ndarray:
+    """W's diagonal in the order of ``element_names``; unknown names and negative or non-finite
+    weights are refused."""
+    names = element_names(model)
+    w = np.zeros(len(names))
+    for key, val in weights.items():
+        if key not in names:
+            raise AnkleRehabError(f"{where}: unknown element {key!r}; allowed: {', '.join(names)}")
+        try:
+            v = float(val)
+        except (TypeError, ValueError):
+            raise AnkleRehabError(f"{where}: weight of {key!r} = {val!r} is not a number") from None
+        if not math.isfinite(v) or v < 0:
+            raise AnkleRehabError(f"{where}: weight of {key!r} = {val!r} is outside the allowed range [0, inf)")
+        w[names.index(key)] = v
+    if not np.any(w > 0):
+        raise AnkleRehabError(f"{where}: all weights are zero; nothing to optimise")
+    return w
+
+
+def static_cost_terms(model, Q, p):
+    """Squared terms [t²; μ_A²; μ_S²] ((n_lig + n_mus + 2) x n) at the poses Q (2 x n), through
+    the model's ``f_static`` (mapped)."""
+    n = Q.shape[1]
+    F = model.f_static.map(n)
+    t_lig, f_mus, _, _, M_a, M_s = F(Q, ca.repmat(p, 1, n))
+    return ca.vertcat(t_lig**2, f_mus**2, ca.sum1(M_a**2), ca.sum1(M_s**2))
+
+
+def path_cost(model, P, w, p, s: SplineSettings):
+    """(C, quadrature points n x 2, instantaneous cost 1 x n, quadrature weights) of (6.22)."""
+    if s.quadrature == "uniform_length":
+        pts, dgam = spline.uniform_length_points(P, s.n_quadrature, s.n_sub)
+        weights = dgam
+    else:
+        pts, weights = spline.gauss_points(P, s.gauss_sub, s.gauss_nodes)
+    terms = static_cost_terms(model, pts.T, p)
+    integrand = ca.mtimes(w.T, terms)  # 1 x n: instantaneous cost [t; μ]ᵀ W [t; μ]
+    cost = ca.mtimes(integrand, weights) if s.quadrature == "gauss" else ca.sum2(integrand) * weights
+    return cost, pts, integrand, weights
+
+
+class SplinePathProblem:
+    """The key-point NLP, built once for a model and settings; ``solve`` takes start, end, weights
+    and the model parameters as NLP parameters."""
+
+    def __init__(self, model, settings: SplineSettings = SplineSettings(), expand: bool = True):
+        self.model = model
+        self.settings = s = settings
+        self.names = element_names(model)
+        N = s.n_segments
+        n_free = int(sum(s.end_free))
+        self.n_w = len(self.names)
+        self.n_p = len(model.p_nominal)
+
+        z = ca.MX.sym("z", 2 * (N - 1) + n_free)
+        start = ca.MX.sym("start", 2)
+        end_nom = ca.MX.sym("end", 2)
+        w = ca.MX.sym("w", self.n_w)
+        p = ca.MX.sym("p", self.n_p)
+        P = self._keypoints(z, start, end_nom)
+        cost, mid, integrand, dgam = path_cost(model, P, w, p, s)
+        # the thesis's rule is always available for reporting, whichever quadrature is optimised
+        cost_u, mid_u, integrand_u, dgam_u = path_cost(model, P, w, p, SplineSettings(
+            n_segments=N, quadrature="uniform_length", n_quadrature=s.n_quadrature, n_sub=s.n_sub))
+
+        g, self.lbg, self.ubg = [], [], []
+        dist2 = [ca.sumsqr(P[N, :] - P[j, :]) for j in range(N + 1)]
+        for j in range(2, N):  # (6.24), 1 < j <= N-1
+            g.append(dist2[j] - dist2[j - 1])
+            self.lbg.append(-ca.inf)
+            self.ubg.append(-s.progress_margin_rad2)
+        if s.proximity_rad is not None:  # (6.25), 1 <= j <= N
+            for j in range(1, N + 1):
+                nominal = start.T + (end_nom - start).T * (j / N)
+                g.append(ca.sumsqr(P[j, :] - nominal))
+                self.lbg.append(-ca.inf)
+                self.ubg.append(s.proximity_rad**2)
+        if s.min_spacing_fraction:
+            nominal2 = ca.sumsqr(end_nom - start) / N**2
+            for j in range(1, N + 1):
+                g.append(ca.sumsqr(P[j, :] - P[j - 1, :]) - s.min_spacing_fraction**2 * nominal2)
+                self.lbg.append(0.0)
+                self.ubg.append(ca.inf)
+        self.lbg, self.ubg = np.array(self.lbg), np.array(self.ubg)
+        g = ca.vertcat(*g) if g else ca.MX.zeros(0, 1)
+
+        par = ca.vertcat(start, end_nom, w, p)
+        self.f_cost = ca.Function("spline_cost", [z, par], [cost])
+        self.f_keypoints = ca.Function("keypoints", [z, par], [P])
+        self.f_cost_uniform = ca.Function("spline_cost_uniform_length", [z, par], [cost_u])
+        self.f_profile = ca.Function("cost_profile", [z, par], [mid_u, integrand_u, dgam_u])
+        opts = {"expand": expand, "print_time": False,
+                "ipopt": {"print_level": 0, "sb": "yes", "tol": s.ipopt_tol, "max_iter": s.max_iter}}
+        self.solver = ca.nlpsol("spline_path", "ipopt", {"x": z, "p": par, "f": cost, "g": g}, opts)
+
+    # -- layout of the decision vector ----------------------------------------------------------
+    def _keypoints(self, z, start, end_nom):
+        s = self.settings
+        N = s.n_segments
+        inner = ca.reshape(z[: 2 * (N - 1)], 2, N - 1).T  # rows p_1..p_{N-1}
+        k = 2 * (N - 1)
+        end = []
+        for i in range(2):
+            if s.end_free[i]:
+                end.append(z[k])
+                k += 1
+            else:
+                end.append(end_nom[i])
+        return ca.vertcat(start.T, inner, ca.horzcat(*end))
+
+    def decision_from_keypoints(self, P: np.ndarray) -> np.ndarray:
+        P = np.asarray(P, float)
+        free = [P[-1, i] for i in range(2) if self.settings.end_free[i]]
+        return np.concatenate([P[1:-1].ravel(), free])
+
+    def parameters(self, start, end, weights, p=None) -> np.ndarray:
+        w = weights if isinstance(weights, np.ndarray) else weight_vector(self.model, weights)
+        p = self.model.p_nominal if p is None else np.asarray(p, float)
+        return np.concatenate([np.asarray(start, float), np.asarray(end, float), w, p])
+
+    def bounds(self, start, end):
+        """(lbx, ubx) for (6.23) and the end-point tolerance, in the layout of z."""
+        s = self.settings
+        lo, hi = np.asarray(self.model.q_lower, float), np.asarray(self.model.q_upper, float)
+        lbx = np.tile(lo, s.n_segments - 1)
+        ubx = np.tile(hi, s.n_segments - 1)
+        for i in range(2):
+            if s.end_free[i]:
+                lbx = np.append(lbx, max(lo[i], end[i] - s.end_tolerance_rad[i]))
+                ubx = np.append(ubx, min(hi[i], end[i] + s.end_tolerance_rad[i]))
+        return lbx, ubx
+
+    def check_targets(self, start, end):
+        lo, hi = self.model.q_lower, self.model.q_upper
+        for label, q in (("start", start), ("target", end)):
+            q = np.asarray(q, float).reshape(-1)
+            if q.shape != (2,) or not np.all(np.isfinite(q)):
+                raise ModelRangeError(f"{label}: expected two finite angles (theta_a, theta_s), got {q.tolist()}")
+            for i, name in enumerate(("theta_a", "theta_s")):
+                if not lo[i] <= q[i] <= hi[i]:
+                    raise ModelRangeError(
+                        f"{label}: {name} = {math.degrees(q[i]):.2f} deg is outside the model range "
+                        f"[{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
+        if np.linalg.norm(np.asarray(end, float) - np.asarray(start, float)) < 1e-6:
+            raise AnkleRehabError("target: equals the start; a point-to-point path needs two different poses")
+
+    # -- evaluation -----------------------------------------------------------------------------
+    def cost(self, keypoints, start, end, weights, p=None) -> float:
+        par = self.parameters(start, end, weights, p)
+        return float(self.f_cost(self.decision_from_keypoints(keypoints), par))
+
+    def profile(self, keypoints, start, end, weights, p=None):
+        """(midpoints n x 2, instantaneous cost n, Δγ) along a path."""
+        par = self.parameters(start, end, weights, p)
+        mid, c, dg = self.f_profile(self.decision_from_keypoints(keypoints), par)
+        return np.asarray(mid), np.asarray(c).ravel(), float(dg)
+
+    def solve(self, start=TABLE_6_3_START, end=TABLE_6_3_END, weights=TABLE_6_3_WEIGHTS, p=None,
+              initial: np.ndarray | None = None) -> SplineResult:
+        start, end = np.asarray(start, float), np.asarray(end, float)
+        self.check_targets(start, end)
+        wv = weight_vector(self.model, weights)
+        par = self.parameters(start, end, wv, p)
+        P0 = spline.straight_keypoints(start, end, self.settings.n_segments)
+        z0 = self.decision_from_keypoints(P0 if initial is None else initial)
+        lbx, ubx = self.bounds(start, end)
+        c0 = float(self.f_cost(self.decision_from_keypoints(P0), par))
+        t0 = time.perf_counter()
+        sol = self.solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
+        elapsed = time.perf_counter() - t0
+        st = self.solver.stats()
+        status = str(st.get("return_status", "unknown"))
+        z = np.asarray(sol["x"]).ravel()
+        P = np.asarray(self.f_keypoints(z, par))
+        cf = float(sol["f"])
+        ok = bool(st.get("success", False)) and status in SUCCESS_STATUSES and math.isfinite(cf)
+        stats = {"solver": "ipopt", "return_status": status, "iterations": int(st.get("iter_count", -1)),
+                 "t_wall_total_s": float(st.get("t_wall_total", elapsed)), "success": ok,
+                 "n_variables": int(z.size), "n_constraints": int(self.lbg.size)}
+        return SplineResult(
+            status=status, success=ok, keypoints_initial=P0, keypoints=P, cost_initial=c0, cost_final=cf,
+            iterations=int(st.get("iter_count", -1)), solve_time_s=elapsed,
+            length_initial_rad=spline.KeypointSpline(P0).length(), length_final_rad=spline.KeypointSpline(P).length(),
+            weights={k: float(v) for k, v in zip(self.names, wv) if v > 0}, stats=stats)
+
+
+# --- from a path to a timed trajectory -------------------------------------------------------------
+DEFAULT_PEAK_SPEED_RAD_S = math.radians(20.0)  # [ASSUMPTION] a slow passive exercise
+
+
+def min_jerk_duration(length_rad: float, peak_speed_rad_s: float = DEFAULT_PEAK_SPEED_RAD_S) -> float:
+    """Duration of a minimum-jerk move whose peak path speed (1.875 L/T) equals peak_speed."""
+    return 1.875 * length_rad / peak_speed_rad_s
+
+
+def timed_path(keypoints, duration_s: float, period_s: float, n_sub: int = 256):
+    """Samples (t, q, q̇, t at each key point) of the key-point path traversed with a
+    minimum-jerk time law in path length, rest to rest, every ``period_s`` seconds (the duration is
+    rounded up to whole periods)."""
+    if not duration_s > 0:
+        raise AnkleRehabError(f"duration = {duration_s!r} s: must be positive")
+    sp = spline.KeypointSpline(keypoints)
+    gam, _ = spline.arc_length_grid(sp.keypoints, n_sub)
+    gam = np.asarray(gam, float).ravel()
+    _, _, lam_grid = spline.sample(sp.keypoints, n_sub)
+    lam_grid = np.asarray(lam_grid, float).ravel()
+    n = max(int(math.ceil(duration_s / period_s - 1e-9)), 1)
+    T = n * period_s
+    t = np.arange(n + 1) * period_s
+    tau = t / T
+    g = gam[-1] * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+    gd = gam[-1] * (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+    lam = np.interp(g, gam, lam_grid)
+    q = sp.evaluate(lam)
+    d = sp.derivative(lam)
+    qd = d / np.linalg.norm(d, axis=1, keepdims=True) * gd[:, None]
+    # times at which the key points are passed: invert the time law at their path lengths
+    g_key = np.interp(sp.lam, lam_grid, gam)
+    t_fine = np.linspace(0, T, 4001)
+    tf = t_fine / T
+    g_fine = gam[-1] * (10 * tf**3 - 15 * tf**4 + 6 * tf**5)
+    t_key = np.interp(g_key, g_fine, t_fine)
+    t_key[0], t_key[-1] = 0.0, T
+    return t, q, qd, t_key
