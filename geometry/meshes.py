@@ -13,10 +13,10 @@ from anklerehab.errors import AnkleRehabError, DataFileError
 
 UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 TRIMESH_SUFFIXES = (".stl", ".obj", ".ply", ".off")
-# A foot or leg bone spans 0.01 - 0.6 m. Its largest extent in metres is <= 2 (no bone is 2 m), in
-# centimetres 2 - 100, in millimetres > 100 (a 1 cm bone in mm is 10 which is ambiguous with cm,
-# so the override argument exists).
-_AUTO_RULE = "largest extent <= 2 -> m, 2 < extent <= 100 -> cm, > 100 -> mm"
+# A foot or leg bone spans 0.01 - 0.6 m, so a largest extent <= 2 means metres. Larger values are
+# taken as millimetres (CT/segmentation output); centimetre files overlap with millimetre ones
+# (a 4 cm talus is 4 in cm, 40 in mm) and need the explicit override units="cm".
+_AUTO_RULE = "largest extent <= 2 -> m, > 2 -> mm; give units='cm' explicitly for centimetre files"
 
 
 class MeshError(DataFileError):
@@ -91,14 +91,10 @@ def read_vtp(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def detect_units(extent_max: float) -> str:
-    if extent_max <= 2.0:
-        return "m"
-    if extent_max <= 100.0:
-        return "cm"
-    return "mm"
+    return "m" if extent_max <= 2.0 else "mm"
 
 
-def validate_mesh(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
+def validate_mesh(mesh: trimesh.Trimesh, name: str, warn_open: bool = True) -> trimesh.Trimesh:
     """Refuse empty, non-finite or degenerate meshes (error names ``name``); warn if open."""
     if len(mesh.vertices) == 0 or len(mesh.faces) == 0:
         raise MeshError(f"{name}: mesh is empty ({len(mesh.vertices)} vertices, {len(mesh.faces)} faces)")
@@ -113,7 +109,7 @@ def validate_mesh(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
     if degenerate.size:
         raise MeshError(f"{name}: {degenerate.size} degenerate (zero-area) faces, e.g. face {int(degenerate[0])}; "
                         "repair the mesh (e.g. trimesh remove_degenerate_faces) first")
-    if not mesh.is_watertight:
+    if warn_open and not mesh.is_watertight:
         warnings.warn(f"{name}: mesh is not watertight; it can be shown and snapped to, but no volume or "
                       "inertia will be computed from it", NotWatertightWarning, stacklevel=3)
     return mesh
@@ -134,7 +130,6 @@ def load_mesh(path: str | Path, units: str = "auto") -> trimesh.Trimesh:
     if suffix == ".vtp":
         v, f = read_vtp(path)
         mesh = trimesh.Trimesh(v, f, process=False)
-        mesh.merge_vertices()
     elif suffix in TRIMESH_SUFFIXES:
         try:
             loaded = trimesh.load(path, force="mesh", process=False)
@@ -143,10 +138,10 @@ def load_mesh(path: str | Path, units: str = "auto") -> trimesh.Trimesh:
         if not isinstance(loaded, trimesh.Trimesh):
             raise MeshError(f"{path}: no triangle mesh found")
         mesh = loaded
-        if len(mesh.vertices):
-            mesh.merge_vertices()
     else:
         raise MeshError(f"{path}: unsupported mesh format {suffix!r}; allowed {TRIMESH_SUFFIXES + ('.vtp',)}")
+    validate_mesh(mesh, str(path), warn_open=False)
+    mesh.merge_vertices()  # after the NaN check; needed for the watertight test
     validate_mesh(mesh, str(path))
     chosen = detect_units(float(np.max(mesh.extents))) if units == "auto" else units
     if UNIT_SCALE[chosen] != 1.0:
