@@ -15,6 +15,7 @@ cached ``casadi.Function`` (see ``biomech.ligament.casadi_law``). SI units: N, m
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -37,6 +38,11 @@ TAU_DEACT_DEFAULT = 0.04  # s [ASSUMPTION, spec ch5 3.2] deactivation time const
 # --------------------------------------------------------------------------------------------------
 # OpenSim default curves as natural cubic splines (spec ch5 3.2, [EXT])
 # --------------------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=64)
+def _mapped(function, n):
+    return function.map(n)
+
+
 def _clamp0(expr):
     """max(expr, 0) with the derivative of expr at a tie (casadi.fmax would give half of it)."""
     return ca.if_else(expr >= 0, expr, 0.0)
@@ -87,7 +93,7 @@ class SplineCurve:
     def __call__(self, x):
         if isinstance(x, (ca.SX, ca.MX)):
             return self.function(x)   # SX: inlined; MX: one call node
-        out = self.function.map(int(np.size(x)))(np.reshape(np.asarray(x, float), (1, -1)))
+        out = _mapped(self.function, int(np.size(x)))(np.reshape(np.asarray(x, float), (1, -1)))
         out = np.asarray(out).reshape(np.shape(x))
         return float(out) if out.ndim == 0 else out
 
