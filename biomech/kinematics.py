@@ -60,6 +60,8 @@ __all__ = [
     "R_G_foot_from_tilts",
     "T_G_foot_from_tilts",
     "foot_rotation",
+    "point_talus",
+    "point_foot",
     "mem_joint_angles",
     "selection_matrix",
     "BiaxialAxes",
@@ -340,6 +342,22 @@ def foot_rotation(axis_ankle_G, axis_subtalar_G, q):
     return rot_axis_angle(axis_ankle_G, q[0]) @ rot_axis_angle(axis_subtalar_G, q[1])
 
 
+def point_talus(axis_ankle_G, point_ankle_G, q, p_G0):
+    """Current position of a talus point with neutral position p_G0 (symbolic axes allowed)."""
+    q = _col(q, 2, "q")
+    x_A = _col(point_ankle_G, 3, "point_ankle_G")
+    return x_A + rot_axis_angle(axis_ankle_G, q[0]) @ (_col(p_G0, 3, "p_G0") - x_A)
+
+
+def point_foot(axis_ankle_G, point_ankle_G, axis_subtalar_G, point_subtalar_G, q, p_G0):
+    """Current position of a foot point: subtalar rotation about its neutral line, then the ankle
+    rotation carries talus and foot together ((4.7), (5.34))."""
+    q = _col(q, 2, "q")
+    x_S = _col(point_subtalar_G, 3, "point_subtalar_G")
+    p_after_subtalar = x_S + rot_axis_angle(axis_subtalar_G, q[1]) @ (_col(p_G0, 3, "p_G0") - x_S)
+    return point_talus(axis_ankle_G, point_ankle_G, q, p_after_subtalar)
+
+
 def mem_joint_angles(R_G_ankle0, R_G_subtalar0, R_G_foot):
     """Matrix element matching (4.11)-(4.12), sign-corrected, closed form.
 
@@ -480,18 +498,12 @@ class BiaxialAxes:
 
     def transform_point_talus(self, q, p_G0):
         """Current position of a talus point whose neutral position in G is p_G0."""
-        p = _col(p_G0, 3, "p_G0")
-        x_A = ca.DM(self.point_ankle_G)
-        return x_A + self.R_G_talus(q) @ (p - x_A)
+        return point_talus(self.axis_ankle_G, self.point_ankle_G, q, p_G0)
 
     def transform_point_foot(self, q, p_G0):
-        """Current position of a foot point: subtalar rotation about its neutral line, then the
-        ankle rotation carries talus and foot together ((4.7), (5.34))."""
-        q = _col(q, 2, "q")
-        p = _col(p_G0, 3, "p_G0")
-        x_S = ca.DM(self.point_subtalar_G)
-        p_after_subtalar = x_S + rot_axis_angle(self.axis_subtalar_G, q[1]) @ (p - x_S)
-        return self.transform_point_talus(q, p_after_subtalar)
+        """Current position of a foot point whose neutral position in G is p_G0."""
+        return point_foot(self.axis_ankle_G, self.point_ankle_G, self.axis_subtalar_G,
+                          self.point_subtalar_G, q, p_G0)
 
     def T_G_foot(self, q):
         """4x4 pose of the foot frame relative to its neutral pose (a rigid map of G points)."""

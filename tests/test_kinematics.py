@@ -235,7 +235,7 @@ def test_mem_recovers_joint_angles_over_table_4_1_range(rho):
 def test_table_4_1_mem_equals_least_squares():
     """Thesis Table 4.1: MEM and the optimisation agree on the whole grid (thesis: 5.3e-16, 3.3e-16)."""
     axes = BiaxialAxes.from_tilts(TILTS_TABLE_4_1)
-    R_grid = kin.R_from_euler_xyz_np(GRID_XYZ[::4])  # every 4th point keeps the test fast
+    R_grid = kin.R_from_euler_xyz_np(GRID_XYZ[::4])  # 572 of the 2288 (all of them take ~10 s)
     worst = 0.0
     for R in R_grid:
         worst = max(worst, np.abs(axes.joint_angles(R, "mem") - axes.joint_angles(R, "lstsq", q0=[0.0, 0.0])).max())
@@ -305,3 +305,15 @@ def test_extended_validation():
         ExtendedBiaxialAxes(np.zeros(4))
     with pytest.raises(AnkleRehabError, match="dependence"):
         ExtendedBiaxialAxes(RHO_TABLE_4_4, "euler_zxy")
+
+
+def test_chain_with_symbolic_axes_matches_the_parameter_object(axes):
+    """Sensitivity/identification use: tilts and joint centres as CasADi symbols."""
+    rho, x_A, x_S, q, p = (ca.MX.sym(n, k) for n, k in (("rho", 4), ("x_A", 3), ("x_S", 3), ("q", 2), ("p", 3)))
+    u_a, u_s = kin.axes_from_tilts(rho)
+    x = kin.point_foot(u_a, x_A, u_s, x_S, q, p)
+    f = ca.Function("f", [rho, x_A, x_S, q, p], [x, ca.jacobian(x, rho)])
+    qn, pn = np.array([0.25, -0.15]), np.array([0.02, 0.15, 0.05])
+    xn, J = f(TILTS_TABLE_4_3, X_A, X_S, qn, pn)
+    np.testing.assert_allclose(np.array(xn).ravel(), np.array(axes.f_point_foot(qn, pn)).ravel(), atol=1e-15)
+    assert np.all(np.isfinite(np.array(J))) and np.abs(np.array(J)).max() > 1e-3
