@@ -512,6 +512,8 @@ def mu_upper_bound(M, structure: BlockStructure = THESIS_STRUCTURE, x0=None,
         return w[-1], grad
 
     p0 = np.zeros(nx + ng) if x0 is None else np.asarray(x0, dtype=float)
+    if p0.size == 0:  # a single complex block: mu = sigma_max, nothing to scale
+        return math.sqrt(max(f(p0)[0], 0.0)), p0
     res = minimize(f, p0, jac=True, method="L-BFGS-B",
                    bounds=[(-30, 30)] * nx + [(-1e6, 1e6)] * ng, options={"maxiter": 300})
     best = min(res.fun, f(p0)[0])
@@ -782,7 +784,7 @@ def _plant_with_lag(hw, timing, plant: CoupledPlant, h: float):
 def simulate_force_tracking(hw: ActuatorHardware, timing: ControllerTiming, plant: CoupledPlant,
                             K, friction: FrictionParams, duration: float = 2.0,
                             amplitude: float = 50.0, frequency: float = 0.5,
-                            n_sub: int = 10, use_pd: bool = True) -> dict:
+                            n_sub: int = 10, use_pd: bool = True, settle: float | None = None) -> dict:
     """Disturbance-rejection run (7.6.1): sinusoidal F_c (amplitude N, frequency Hz, phase
     (i-1) pi/2 per actuator — the thesis's values are not given, spec ch7 A9), rod friction (7.67)
     F_fric = F_max sat(eta x_r'), continuous plant sampled by the discrete controller (ZOH on i_c,
@@ -810,7 +812,7 @@ def simulate_force_tracking(hw: ActuatorHardware, timing: ControllerTiming, plan
         if not np.all(np.isfinite(x)) or np.abs(Fm).max() > 1e6:
             raise AnkleRehabError("simulate_force_tracking: the closed loop diverged (gains above critical?)")
     err = F_log - Fc_log
-    skip = n_steps // 4   # drop the start-up transient
+    skip = n_steps // 4 if settle is None else int(round(settle / timing.T))  # drop the start-up transient
     return {"t": np.arange(n_steps) * timing.T, "F_c": Fc_log, "F_meas": F_log,
             "rms_error": np.sqrt(np.mean(err[skip:] ** 2, axis=0))}
 
