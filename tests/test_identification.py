@@ -276,3 +276,22 @@ def test_bad_settings_give_clear_errors(model):
         EKF(kin.BiaxialAxes.default())
     with pytest.raises(AnkleRehabError, match="distribution"):
         ident.synthetic_measurements(kin.BiaxialAxes.default(), np.zeros((3, 2)), distribution="laplace")
+
+
+def test_penalised_rls_makes_large_P0_usable_and_insensitive_to_initial_guess():
+    """Thesis section 4.7 / Table 4.7 findings, on Table 4.4 (configuration-dependent) data with the
+    case-I model: with the penalty a large P0 gives near-identical estimates from initial guesses
+    0.2 rad apart, while a small P0 (as plain RLS needed) leaves the result at the initial guess;
+    and the penalty keeps the constants nearer the literature values than plain RLS."""
+    m = EulerDependentTiltModel()
+    q = ident.sine_joint_trajectory(np.arange(0.0, 110.0, 0.1))
+    data = ident.synthetic_measurements(kin.ExtendedBiaxialAxes(RHO_TABLE_4_4, "joint"), q, seed=0)
+    shift = np.zeros(12)
+    shift[2::3] = [0.2, -0.2, 0.2, -0.2]  # the constants, as in the experiment
+    starts = [m.nominal, m.nominal + shift]
+    large = [PenalisedRLS(m, K_EXTENDED, P0=1.0, x0=x0).run(data).final for x0 in starts]
+    small = [PenalisedRLS(m, K_EXTENDED, P0=1e-3, x0=x0).run(data).final for x0 in starts]
+    assert np.abs(large[0] - large[1])[2::3].max() < 0.1
+    assert np.abs(small[0] - small[1])[2::3].max() > 0.15
+    plain = RLS(m, P0=1.0, x0=m.nominal).run(data).final
+    assert np.linalg.norm(large[0][2::3] - m.nominal[2::3]) < np.linalg.norm(plain[2::3] - m.nominal[2::3])
