@@ -275,3 +275,19 @@ def test_missing_and_corrupt_files(tmp_path):
     p.write_text("geometry: [unclosed\n")
     with pytest.raises(DataFileError, match="not valid YAML"):
         load_platform(p)
+
+
+def test_native_compiled_control_step_matches_casadi(plat, tmp_path):
+    import shutil
+
+    from robot_interface.platform import NativeFunction
+
+    if shutil.which("gcc") is None:
+        pytest.skip("no C compiler")
+    _, platform = plat
+    step = platform.control_function()
+    native = NativeFunction.build(step, directory=tmp_path)
+    th = np.array([0.3, -0.2, 0.25])
+    args = (platform.lengths(th), th + 0.01, platform.geometry.centre)
+    for a, b in zip(native(*args), step(*args)):
+        assert np.allclose(a, np.asarray(b), atol=1e-12)
