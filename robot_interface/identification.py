@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from anklerehab.errors import AnkleRehabError, SolverError
+from anklerehab.errors import AnkleRehabError, SolverError, require_finite
 from biomech import kinematics as kin
 
 __all__ = [
@@ -266,7 +266,8 @@ def _check_matrix(M, n, name, positive_definite=True, allow_zero=False):
     if np.abs(M - M.T).max() > 1e-12 * max(1.0, np.abs(M).max()):
         raise AnkleRehabError(f"{name}: must be symmetric")
     eig_min = np.linalg.eigvalsh(M).min()
-    if allow_zero and eig_min < 0 or not allow_zero and positive_definite and eig_min <= 0:
+    round_off = 1e-12 * max(1.0, np.abs(M).max())
+    if (allow_zero and eig_min < -round_off) or (not allow_zero and positive_definite and eig_min <= 0):
         need = "positive semi-definite" if allow_zero else "positive definite"
         raise AnkleRehabError(f"{name}: must be {need}, smallest eigenvalue {eig_min:.3g}")
     return M
@@ -350,9 +351,10 @@ class RLS(_Estimator):
 
     def __init__(self, model, P0=1.0, x0=None, lam=1.0, relinearise=True):
         super().__init__(model, x0)
-        if not (np.isfinite(lam) and 0.0 < lam <= 1.0):
+        lam = require_finite("lam (forgetting factor)", lam)
+        if not 0.0 < lam <= 1.0:
             raise AnkleRehabError(f"lam (forgetting factor) = {lam!r}; allowed range (0, 1]")
-        self.lam = float(lam)
+        self.lam = lam
         self.P = _check_matrix(P0, model.n_params, "P0")
         self.relinearise = bool(relinearise)
         self.x_lin = self.x.copy()
@@ -381,9 +383,10 @@ class LMS(_Estimator):
 
     def __init__(self, model, eps=10.0, x0=None):
         super().__init__(model, x0)
-        if not (np.isfinite(eps) and eps > 0):
+        eps = require_finite("eps", eps)
+        if eps <= 0:
             raise AnkleRehabError(f"eps = {eps!r}; allowed range (0, inf)")
-        self.eps = float(eps)
+        self.eps = eps
 
     def _update(self, Theta):
         innov, H, q = self._innovation(self.x, Theta)
@@ -457,8 +460,7 @@ def synthetic_measurements(kinematics, q, noise_rad=NOISE_AMPLITUDE_RAD, distrib
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != 2 or not np.all(np.isfinite(q)):
         raise AnkleRehabError(f"q: expected finite joint displacements of shape (N, 2), got {q.shape}")
-    if not (np.isfinite(noise_rad) and noise_rad >= 0):
-        raise AnkleRehabError(f"noise_rad = {noise_rad!r}; allowed range [0, inf)")
+    noise_rad = require_finite("noise_rad", noise_rad, low=0.0)
     if isinstance(kinematics, kin.BiaxialAxes):
         R = np.array(kinematics.f_R_G_foot.map(len(q))(q.T)).reshape(3, len(q), 3).transpose(1, 0, 2)
     elif isinstance(kinematics, kin.ExtendedBiaxialAxes):
