@@ -7,7 +7,7 @@ Decoupling (7.2, 7.3.4-7.3.5, 7.5)
     :func:`spd_power`, :func:`dob_current_command` (7.8), :func:`generalised_dob_command` (7.13),
     :func:`effective_inertia` (7.11), :func:`effective_inertia_closed_form` (7.12/B.6),
     :func:`effective_inertia_ho` (7.68), :func:`environment_inertia_prime` (7.48),
-    :func:`decoupled_basis` (7.39), :func:`gain_matrix` (7.65).
+    :func:`decoupled_basis` (7.39), :func:`gain_matrix` (7.65), :func:`environment_damping` (7.66).
 Jacobians
     :func:`platform_jacobian` (the Ch 3 platform of ``robot_interface.platform``),
     :func:`jacobian_from_jtj` / :func:`jtj_from_table_7_5` (origin studies, spec ch7 sec 2.7).
@@ -147,6 +147,14 @@ def environment_inertia_prime(J, R, M_e0) -> np.ndarray:
     """M_e' = (J+)^T R M_e0 R^T J+ (7.48): task-space inertia seen along the actuators (4x4)."""
     Jp = pinv_jacobian(J)
     return Jp.T @ (R @ np.asarray(M_e0) @ R.T) @ Jp
+
+
+def environment_damping(K_e, b_e: float = 0.1, gamma: float = 0.005) -> np.ndarray:
+    """(7.66) as Table C.1 states it for Sec 7.5: B_e = b_e I + gamma K_ankle (N m s/rad)."""
+    K_e = np.asarray(K_e, dtype=float)
+    if K_e.shape != (3, 3):
+        raise AnkleRehabError(f"K_e: expected a 3x3 stiffness matrix, got shape {K_e.shape}")
+    return b_e * np.eye(3) + gamma * K_e
 
 
 def decoupled_basis(J, R, M_e0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -30,6 +30,22 @@ def test_data_file_has_provenance_for_every_value(data):
     assert data.hardware == ActuatorHardware()  # the file holds Table C.1, same as the defaults
 
 
+def test_table_c1_agrees_with_platform_yaml(data):
+    """data/platform.yaml (owned by the platform package) also carries Table C.1; the two files
+    must not drift apart."""
+    platform = pytest.importorskip("robot_interface.platform")
+    act = platform.load_platform().actuators
+    if act is None:
+        pytest.skip("data/platform.yaml has no actuators section")
+    hw = data.hardware
+    for name in ("J_m", "b_m", "K_t", "k_b", "b_b", "r_m", "J_s", "b_s", "r_s", "m_r", "b_r", "m_f", "k_f", "b_f"):
+        assert getattr(act, name) == pytest.approx(getattr(hw, name)), name
+    assert act.screw_pitch == pytest.approx(hw.lead)
+    assert act.T_sample == pytest.approx(data.timing.T) and act.K_d_filter == pytest.approx(data.timing.K_d)
+    np.testing.assert_allclose(act.M_e0, data.environment.M)
+    np.testing.assert_allclose(act.gains_proposed, data.gains_proposed)
+
+
 def test_table_7_3_mapping(data):
     """Table 7.3 applied to Table C.1 (numbers computed in spec ch7 sec 2.3)."""
     hw = data.hardware

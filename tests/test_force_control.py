@@ -55,6 +55,11 @@ def origin(data, jac, design):
 # Decoupling identities (7.2, App B.1)
 # ---------------------------------------------------------------------------------------------
 
+def test_environment_damping_7_66():
+    K = np.diag([30.0, 20.0, 10.0])
+    np.testing.assert_allclose(fc.environment_damping(K), 0.1 * np.eye(3) + 0.005 * K)
+
+
 def test_pseudo_inverse_and_null_vector_identities(jac):
     J = jac(np.radians([10.0, -5.0, 3.0]))
     Jp, v0 = fc.pinv_jacobian(J), fc.null_vector(J)
@@ -156,6 +161,15 @@ def test_critical_gains_at_origin(data):
     np.testing.assert_allclose(crit, [5.06, 14.22, 44.14, 5.86], rtol=0.01)
     np.testing.assert_allclose(crit[:3], [5, 15, 45], rtol=0.06)
     assert crit[2] > crit[1] > crit[0]
+
+
+def test_direction_1_critical_gain_rises_slightly_with_sigma(data):
+    """Sec 7.4.1: in direction 1 (largest sigma) the critical gain increases slightly with sigma,
+    the opposite of directions 2 and 3 — why k1 can stay constant."""
+    c = [fc.critical_gain(data.hardware, data.timing, s) for s in (60.0, 120.0, 230.0)]
+    assert c[0] < c[1] < c[2] < 1.2 * c[0]
+    c3 = [fc.critical_gain(data.hardware, data.timing, s) for s in (1.7, 2.3)]
+    assert c3[0] > c3[1]
 
 
 def test_gain_margin_agrees_with_pole_bisection(data):
@@ -348,3 +362,14 @@ def test_backdrive_ordering_fig_7_18(data, origin):
     assert tu[2] > tu[0] > tu[1] > 0
     assert tp[2] > max(tp[0], tp[1])
     assert max(tp[:2]) / min(tp[:2]) < 1.5 < max(tu[:2]) / min(tu[:2])
+
+
+def test_bad_inputs_raise_clear_errors():
+    from anklerehab.errors import ModelRangeError
+    J = np.zeros((4, 3)); J[:, 0] = 1.0
+    with pytest.raises(ModelRangeError, match="singular"):
+        fc.pinv_jacobian(J)
+    with pytest.raises(AnkleRehabError, match="shape"):
+        fc.mu_upper_bound(np.eye(3))
+    with pytest.raises(AnkleRehabError, match="4 values"):
+        fc.GainSchedule.constant([1, 2, 3])
