@@ -1,0 +1,117 @@
+"""``anklerehab run``: the main job on the default model, with a readable summary.
+
+1. the model: bodies, joints, elements;
+2. the minimal-norm holding wrench at the thesis's two poses (Fig 6.8/6.9);
+3. the passive moment ramps (Fig 6.1) and the Table 6.1 activation cases (Fig 6.3);
+4. the ankle stiffness map (9.1);
+5. the optimal path of thesis Table 6.3, its exercise plan, the exports and plots.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+import numpy as np
+
+from anklerehab.cli import emit_json
+from anklerehab.io import write_json_atomic
+
+THESIS_POSES_DEG = ((30.0, 20.0), (-30.0, -20.0))
+
+
+def stiffness_map(model, out: Path) -> dict:
+    """K(theta_a, theta_s) over the Ch 7 grid, plotted like thesis Fig 9.2 (saturated at 100 N m/rad)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from anklerehab.io import save_figure_atomic
+
+    a = np.deg2rad(np.arange(-40.0, 40.1, 4.0))
+    s = np.deg2rad(np.arange(-30.0, 30.1, 3.0))
+    A, S = np.meshgrid(a, s, indexing="ij")
+    K = np.asarray(model.f_stiffness.map(A.size)(np.vstack([A.ravel(), S.ravel()]), model.p_nominal))
+    K = K.reshape(2, A.size, 2).transpose(1, 0, 2)  # (n, 2, 2)
+    asym = float(np.max(np.abs(K[:, 0, 1] - K[:, 1, 0])))
+    det = np.linalg.det(K)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for ax, (i, j, title) in zip(axes, ((0, 0, "K_aa"), (1, 1, "K_ss"), (0, 1, "K_as"))):
+        im = ax.pcolormesh(np.rad2deg(s), np.rad2deg(a), np.clip(K[:, i, j].reshape(A.shape), -100, 100),
+                           shading="auto", cmap="viridis")
+        ax.set_xlabel("theta_s [deg] (+ inversion)")
+        ax.set_ylabel("theta_a [deg] (+ plantarflexion)")
+        ax.set_title(f"{title} [N m/rad], clipped at +-100")
+        fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    save_figure_atomic(fig, out / "stiffness_map.png", dpi=110)
+    plt.close(fig)
+    return {"max_asymmetry_Nm_per_rad": asym, "positive_definite_fraction": float(np.mean(det > 0) if det.size else 0.0),
+            "K_neutral_Nm_per_rad": np.asarray(model.f_stiffness([0.0, 0.0], model.p_nominal)).tolist()}
+
+
+def run_main_job(out: Path, echo=click.echo) -> dict:
+    from biomech.cli import model_summary, wrench_at, write_passive_outputs, write_simulation_outputs
+    from biomech.model import build_default_model
+    from biomech.simulate import ACTIVATION_CASE_MEANING, ACTIVATION_CASES, passive_ramp, simulate_activation
+
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    model = build_default_model()
+    summary = {"model": model_summary(model)}
+    info = summary["model"]
+    echo(f"anklerehab main job -> {out}")
+    echo(f"model: {info['side']} foot, {len(info['ligaments'])} ligaments, {len(info['muscles'])} muscles, "
+         f"foot mass {info['bodies']['foot']['mass_kg']:.3f} kg, {info['parameters']} parameters")
+    for name, joint in info["joints"].items():
+        echo(f"  {name:9s} axis {np.round(joint['axis'], 3)} (+ = {joint['positive']})")
+
+    echo("\nminimal-norm holding wrench (relaxed muscles), thesis Fig 6.8/6.9 poses:")
+    wrenches = []
+    for a, s in THESIS_POSES_DEG:
+        data = wrench_at(model, np.deg2rad([a, s]))
+        w = data["wrench"]
+        m_norm = float(np.linalg.norm([w["Mx"], w["My"], w["Mz"]]))
+        echo(f"  ({a:+.0f}, {s:+.0f}) deg: F = ({w['Fx']:+.2f}, {w['Fy']:+.2f}, {w['Fz']:+.2f}) N, "
+             f"M = ({w['Mx']:+.2f}, {w['My']:+.2f}, {w['Mz']:+.2f}) N m, |M| = {m_norm:.2f} N m")
+        wrenches.append({**data, "moment_norm_Nm": m_norm})
+    echo("  (thesis: |M| = 1.7 N m at (+30, +20), 34 N m at (-30, -20))")
+    summary["wrenches"] = wrenches
+
+    echo("\npassive moment ramps (thesis 6.1.1):")
+    summary["passive"] = {}
+    for direction in ("flexion", "inversion"):
+        result = write_passive_outputs(model, passive_ramp(model, direction), out / "passive" / direction)
+        summary["passive"][direction] = result
+        angles = {k: (None if v is None else round(v, 1)) for k, v in result["angle_deg_at_moment"].items()}
+        echo(f"  {direction:9s}: angle (deg) at moment (N m) {angles}")
+
+    echo("\nmuscle activation cases (thesis Table 6.1):")
+    summary["activation"] = {}
+    for case, muscles in ACTIVATION_CASES.items():
+        traj = simulate_activation(model, muscles, duration=1.0)
+        result = write_simulation_outputs(model, traj, muscles, out / "activation", stem=f"case_{case}")
+        summary["activation"][case] = result
+        e = result["final_euler_deg"]
+        echo(f"  case {case} ({ACTIVATION_CASE_MEANING[case]:27s}): X {e['x']:+6.1f}  Y {e['y']:+6.1f}  Z {e['z']:+6.1f} deg"
+             f"{'' if result['within_model_range'] else '  (left the model range)'}")
+
+    summary["stiffness"] = stiffness_map(model, out)
+    echo(f"\nankle stiffness at neutral [N m/rad]: {np.round(summary['stiffness']['K_neutral_Nm_per_rad'], 2).tolist()}")
+
+    summary["elapsed_s"] = time.perf_counter() - start
+    write_json_atomic(out / "summary.json", summary)
+    echo(f"\nwrote {out / 'summary.json'} and plots in {out} ({summary['elapsed_s']:.1f} s)")
+    return summary
+
+
+def register(group: click.Group) -> None:
+    @group.command("run")
+    @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("results"), show_default=True)
+    @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object instead of text.")
+    def run(out, as_json):
+        """The main job on the default model: summary, wrenches, passive ramps, activations, plan."""
+        summary = run_main_job(out, echo=(lambda *_: None) if as_json else click.echo)
+        if as_json:
+            emit_json(summary)

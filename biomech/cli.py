@@ -1,0 +1,272 @@
+"""CLI commands of the ankle-foot model: model info, lengths, wrench, passive, simulate."""
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import click
+import numpy as np
+
+from anklerehab.cli import emit_json
+from anklerehab.errors import AnkleRehabError, require_finite
+from anklerehab.io import save_figure_atomic, write_text_atomic
+
+
+def _model(side: str = "right"):
+    from biomech.model import build_default_model
+
+    return build_default_model(side)
+
+
+def pose_from_degrees(model, ankle_deg: float, subtalar_deg: float) -> np.ndarray:
+    q = np.deg2rad([require_finite("--ankle", ankle_deg, unit=" deg"), require_finite("--subtalar", subtalar_deg, unit=" deg")])
+    return model.check_pose(q, "--ankle/--subtalar")
+
+
+side_option = click.option("--side", type=click.Choice(["right", "left"]), default="right", show_default=True,
+                           help="Which foot; the left one is the mirrored right one.")
+pose_options = [
+    click.option("--ankle", "ankle_deg", type=float, required=True, help="theta_a in degrees (+ = plantarflexion)."),
+    click.option("--subtalar", "subtalar_deg", type=float, required=True, help="theta_s in degrees (+ = inversion)."),
+]
+
+
+def with_pose(func):
+    for option in reversed(pose_options):
+        func = option(func)
+    return func
+
+
+def model_summary(model) -> dict:
+    """Bodies, joints, elements and mesh statistics of a model, as plain data."""
+    from geometry.anatomy import load_default_anatomy
+
+    anatomy = load_default_anatomy(side=model.side)
+    meshes = {}
+    for name, bone in anatomy.bones.items():
+        mesh = bone.mesh
+        meshes[name] = {"body": bone.body, "vertices": int(len(mesh.vertices)), "faces": int(len(mesh.faces)),
+                        "watertight": bool(mesh.is_watertight),
+                        "extent_m": [float(v) for v in mesh.extents]}
+    lengths_lig, lengths_mus = (np.asarray(v).ravel() for v in model.f_lengths([0.0, 0.0], model.p_nominal))
+    return {
+        "side": model.side,
+        "frame": "G: origin at the ankle joint centre, x medial, y anterior, z inferior (SI units)",
+        "bodies": {
+            "shank": {"bones": ["tibia", "fibula"], "fixed": True},
+            "talus": {"bones": ["talus"], "mass_kg": 0.0},
+            "foot": {"bones": ["foot", "toes"], "mass_kg": model.foot_mass,
+                     "com_m": model.foot_com_G0.tolist(), "inertia_com_kgm2": model.foot_inertia_G0.tolist()},
+        },
+        "joints": {
+            "ankle": {"position_m": model.axes.point_ankle_G.tolist(), "axis": model.axes.axis_ankle_G.tolist(),
+                      "positive": "plantarflexion", "range_deg": np.rad2deg([model.q_lower[0], model.q_upper[0]]).tolist()},
+            "subtalar": {"position_m": model.axes.point_subtalar_G.tolist(), "axis": model.axes.axis_subtalar_G.tolist(),
+                         "positive": "inversion", "range_deg": np.rad2deg([model.q_lower[1], model.q_upper[1]]).tolist()},
+        },
+        "interaction_point_m": model.x_E0.tolist(),
+        "ligaments": {name: {"rest_length_m": model.param(f"l_lig0,{name}"), "neutral_length_m": float(L),
+                             "A_N": model.param(f"A,{name}"), "B": model.param(f"B,{name}")}
+                      for name, L in zip(model.ligament_names, lengths_lig)},
+        "muscles": {name: {"F_max_N": model.param(f"F_max,{name}"), "tendon_slack_length_m": model.param(f"l_tend0,{name}"),
+                           "optimal_fiber_length_m": model.param(f"l_opt,{name}"),
+                           "pennation_deg": float(np.rad2deg(model.param(f"pennation,{name}"))),
+                           "neutral_length_m": float(L)}
+                    for name, L in zip(model.muscle_names, lengths_mus)},
+        "meshes": meshes,
+        "parameters": len(model.param_names),
+    }
+
+
+def lengths_at(model, q) -> dict:
+    L_lig, L_mus = (np.asarray(v).ravel() for v in model.f_lengths(q, model.p_nominal))
+    R_lig, R_mus = (np.asarray(v) for v in model.f_moment_arms(q, model.p_nominal))
+    return {
+        "ligaments": {n: {"length_m": float(L_lig[i]), "moment_arm_m": R_lig[i].tolist()} for i, n in enumerate(model.ligament_names)},
+        "muscles": {n: {"length_m": float(L_mus[i]), "moment_arm_m": R_mus[i].tolist()} for i, n in enumerate(model.muscle_names)},
+    }
+
+
+def wrench_at(model, q) -> dict:
+    static = model.static(q)
+    return {
+        "pose_deg": {"ankle": float(np.rad2deg(q[0])), "subtalar": float(np.rad2deg(q[1]))},
+        "wrench": static["wrench"],
+        "frame": "G (x medial, y anterior, z inferior); force in N on the foot, moment in N m about the interaction point",
+        "interaction_point_m": np.asarray(model.f_interaction_point(q)).ravel().tolist(),
+        "ligament_tension_N": static["ligament_tension_N"],
+        "muscle_force_N": static["muscle_force_N"],
+        "reaction_moment_Nm": static["reaction_moment_Nm"],
+    }
+
+
+def write_passive_outputs(model, result: dict, out: Path) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from biomech.simulate import angle_at_moments
+
+    out.mkdir(parents=True, exist_ok=True)
+    label = "X (plantarflexion +)" if result["direction"] == "flexion" else "Y (inversion +)"
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(["moment_Nm", "angle_deg"])
+    for m, a in zip(result["moment_Nm"], result["angle_rad"]):
+        writer.writerow([f"{m:.6g}", f"{np.rad2deg(a):.6g}"])
+    write_text_atomic(out / "moment_angle.csv", buffer.getvalue())
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    ax.plot(np.rad2deg(result["angle_rad"]), result["moment_Nm"], lw=2)
+    ax.axhline(0, color="0.7", lw=0.8)
+    ax.axvline(0, color="0.7", lw=0.8)
+    ax.set_xlabel(f"foot {label} Euler angle [deg]")
+    ax.set_ylabel("external moment [N m]")
+    names = ("dorsiflexion", "plantarflexion") if result["direction"] == "flexion" else ("eversion", "inversion")
+    ax.set_title(f"Passive moment-angle, {result['direction']} (cf. thesis Fig 6.1)\n"
+                 f"left: {names[0]}, right: {names[1]}")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure_atomic(fig, out / f"passive_{result['direction']}.png", dpi=120)
+    plt.close(fig)
+    return {
+        "direction": result["direction"],
+        "angle_deg_at_moment": angle_at_moments(result),
+        "rest_pose_deg": np.rad2deg(result["rest_pose_rad"]).tolist(),
+        "range_deg": [float(np.rad2deg(result["angle_rad"].min())), float(np.rad2deg(result["angle_rad"].max()))],
+        "files": [str(out / "moment_angle.csv"), str(out / f"passive_{result['direction']}.png")],
+    }
+
+
+def write_simulation_outputs(model, traj, muscles, out: Path, stem: str = "simulation") -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    euler_deg = np.rad2deg(traj.euler_xyz)
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(["time_s", "euler_x_deg", "euler_y_deg", "euler_z_deg", "theta_a_deg", "theta_s_deg"])
+    for t, e, s in zip(traj.time, euler_deg, traj.states):
+        writer.writerow([f"{t:.6g}", *(f"{v:.6g}" for v in e), f"{np.rad2deg(s[0]):.6g}", f"{np.rad2deg(s[1]):.6g}"])
+    write_text_atomic(out / f"{stem}.csv", buffer.getvalue())
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for i, name in enumerate(("X (PF+)", "Y (INV+)", "Z (ABD+)")):
+        ax.plot(traj.time, euler_deg[:, i], label=name)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("foot Euler angle [deg]")
+    ax.set_title(f"Activation of {', '.join(muscles)} (cf. thesis Fig 6.3)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure_atomic(fig, out / f"{stem}.png", dpi=120)
+    plt.close(fig)
+    q_final = traj.states[-1, :2]
+    inside = bool(np.all(q_final >= model.q_lower) and np.all(q_final <= model.q_upper))
+    return {
+        "muscles": list(muscles),
+        "final_euler_deg": {"x": float(euler_deg[-1, 0]), "y": float(euler_deg[-1, 1]), "z": float(euler_deg[-1, 2])},
+        "final_joint_deg": {"ankle": float(np.rad2deg(q_final[0])), "subtalar": float(np.rad2deg(q_final[1]))},
+        "within_model_range": inside,
+        "files": [str(out / f"{stem}.csv"), str(out / f"{stem}.png")],
+    }
+
+
+def register(group: click.Group) -> None:
+    @group.group("model")
+    def model_group():
+        """The ankle-foot model."""
+
+    @model_group.command("info")
+    @side_option
+    @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+    def info(side, as_json):
+        """Bodies, joints with axes, ligaments and muscles, mesh statistics."""
+        summary = model_summary(_model(side))
+        if as_json:
+            emit_json(summary)
+            return
+        click.echo(f"ankle-foot model ({side} foot), {summary['frame']}")
+        for name, joint in summary["joints"].items():
+            click.echo(f"  joint {name:9s} axis {np.round(joint['axis'], 3)}  + = {joint['positive']}, range {joint['range_deg']} deg")
+        click.echo(f"  foot mass {summary['bodies']['foot']['mass_kg']:.3f} kg; interaction point {np.round(summary['interaction_point_m'], 4)} m")
+        click.echo(f"  {len(summary['ligaments'])} ligaments: {', '.join(summary['ligaments'])}")
+        click.echo(f"  {len(summary['muscles'])} muscles: {', '.join(summary['muscles'])}")
+
+    @group.command("lengths")
+    @with_pose
+    @side_option
+    @click.option("--json", "as_json", is_flag=True)
+    def lengths(ankle_deg, subtalar_deg, side, as_json):
+        """Element lengths and moment arms (-dL/dtheta, m) at a pose."""
+        model = _model(side)
+        data = lengths_at(model, pose_from_degrees(model, ankle_deg, subtalar_deg))
+        if as_json:
+            emit_json(data)
+            return
+        for kind in ("ligaments", "muscles"):
+            click.echo(f"{kind}:")
+            for name, v in data[kind].items():
+                click.echo(f"  {name:8s} L = {1000 * v['length_m']:7.2f} mm   r = ({1000 * v['moment_arm_m'][0]:6.2f}, {1000 * v['moment_arm_m'][1]:6.2f}) mm")
+
+    @group.command("wrench")
+    @with_pose
+    @side_option
+    @click.option("--json", "as_json", is_flag=True)
+    def wrench(ankle_deg, subtalar_deg, side, as_json):
+        """Minimal-norm interaction wrench holding a pose (relaxed muscles), tensions, reaction moments."""
+        model = _model(side)
+        data = wrench_at(model, pose_from_degrees(model, ankle_deg, subtalar_deg))
+        if as_json:
+            emit_json(data)
+            return
+        w = data["wrench"]
+        click.echo(f"holding wrench at ({ankle_deg}, {subtalar_deg}) deg, {data['frame']}:")
+        click.echo("  F = ({Fx:.3f}, {Fy:.3f}, {Fz:.3f}) N   M = ({Mx:.3f}, {My:.3f}, {Mz:.3f}) N m".format(**w))
+        for name, t in data["ligament_tension_N"].items():
+            click.echo(f"  {name:8s} {t:9.2f} N")
+
+    @group.command("passive")
+    @click.option("--direction", type=click.Choice(["flexion", "inversion"]), required=True)
+    @click.option("--peak", "peak_moment", type=float, default=30.0, show_default=True, help="Peak ramp moment [N m].")
+    @click.option("--rate", type=float, default=1.0, show_default=True, help="Ramp rate [N m/s].")
+    @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+    @side_option
+    @click.option("--json", "as_json", is_flag=True)
+    def passive(direction, peak_moment, rate, out, side, as_json):
+        """Slow moment-ramp virtual experiment (thesis 6.1.1), integrated in time."""
+        from biomech.simulate import passive_ramp
+
+        model = _model(side)
+        summary = write_passive_outputs(model, passive_ramp(model, direction, peak_moment, rate), out)
+        if as_json:
+            emit_json(summary)
+            return
+        click.echo(f"passive {direction}: angle at moment (deg): {summary['angle_deg_at_moment']}")
+
+    @group.command("simulate")
+    @click.option("--activate", required=True, help="Comma-separated muscles (GAS = both heads) or a Table 6.1 case A-D.")
+    @click.option("--duration", type=float, default=1.0, show_default=True, help="Simulated time [s].")
+    @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+    @side_option
+    @click.option("--json", "as_json", is_flag=True)
+    def simulate(activate, duration, out, side, as_json):
+        """Muscle-driven motion from full activation (thesis Table 6.1 cases)."""
+        from biomech.simulate import ACTIVATION_CASES, simulate_activation
+
+        model = _model(side)
+        token = activate.strip()
+        muscles = ACTIVATION_CASES[token.upper()] if token.upper() in ACTIVATION_CASES else \
+            tuple(m.strip().upper() for m in token.split(",") if m.strip())
+        if not muscles:
+            raise AnkleRehabError("--activate: no muscle given")
+        traj = simulate_activation(model, muscles, duration)
+        summary = write_simulation_outputs(model, traj, muscles, out)
+        if as_json:
+            emit_json(summary)
+            return
+        e = summary["final_euler_deg"]
+        click.echo(f"final foot Euler angles: X {e['x']:.1f}, Y {e['y']:.1f}, Z {e['z']:.1f} deg")

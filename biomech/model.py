@@ -1,0 +1,513 @@
+"""The ankle-foot model (thesis Ch 5): a fixed shank, a massless talus and a rigid foot joined by the
+ankle (talocrural) and subtalar revolute joints, loaded by ligaments, muscle-tendon units, gravity
+and an external wrench at the interaction point on the sole.
+
+Every expression is written once here in CasADi and compiled into ``casadi.Function`` objects; the
+optimiser and the sensitivity analysis call the same Functions symbolically. All quantities are in
+the global anatomical frame G (origin at the ankle centre, x medial, y anterior, z inferior; see
+docs/design.md), SI units, radians.
+
+Parameter vector ``p`` (names in ``AnkleModel.param_names``):
+  per ligament   ``l_lig0,NAME`` (rest length, m), ``A,NAME`` (N), ``B,NAME`` (-),
+  per muscle     ``F_max,NAME`` (N), ``l_tend0,NAME`` (tendon slack length, m), ``l_opt,NAME`` (m),
+                 ``pennation,NAME`` (rad),
+  per ligament   ``origin_x,NAME`` ... ``insertion_z,NAME``: the end points in G at neutral (m).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import yaml
+
+from anklerehab.errors import DataFileError, ModelRangeError
+from biomech import kinematics, ligament, muscle
+
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+MODEL_DATA_FILE = DATA_DIR / "model.yaml"
+
+BODY_OF_BONE = {"tibia": "shank", "fibula": "shank", "femur": "shank", "talus": "talus", "foot": "foot", "toes": "foot"}
+WRENCH_LABELS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+LIGAMENT_PARAMS = ("l_lig0", "A", "B")
+MUSCLE_PARAMS = ("F_max", "l_tend0", "l_opt", "pennation")
+ENDPOINT_PARAMS = tuple(f"{end}_{axis}" for end in ("origin", "insertion") for axis in "xyz")
+
+
+@dataclass(frozen=True)
+class ModelConstants:
+    """Model-wide constants read from data/model.yaml (each with its source there)."""
+
+    force_cap_N: float
+    steady_state: str  # "lambda1" or "full"
+    ankle_range: tuple[float, float]  # rad
+    subtalar_range: tuple[float, float]  # rad
+    gravity_G: tuple[float, float, float]
+    knee_angle: float  # rad
+    relaxation_reference_strain: float
+    rest_length_rule: str = "range_end"  # or "neutral_prestrain"
+    end_range_strain: float = 0.06
+    natural_range: tuple[tuple[float, float], tuple[float, float]] = ((-0.5236, 0.6981), (-0.3491, 0.3491))
+
+
+def load_model_constants(path: str | Path = MODEL_DATA_FILE) -> ModelConstants:
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise DataFileError(f"{path}: cannot read model constants ({exc})") from exc
+    if not isinstance(data, dict) or data.get("schema") != "anklerehab.model":
+        raise DataFileError(f"{path}: not an anklerehab.model file (field 'schema')")
+    if data.get("version") != 1:
+        raise DataFileError(f"{path}: field 'version' = {data.get('version')!r}, supported: 1")
+    try:
+        ankle = [np.deg2rad(v) for v in data["range_deg"]["ankle"]["value"]]
+        subtalar = [np.deg2rad(v) for v in data["range_deg"]["subtalar"]["value"]]
+        constants = ModelConstants(
+            force_cap_N=float(data["ligament_force_cap_N"]["value"]),
+            steady_state=str(data["steady_state_tension"]["value"]),
+            ankle_range=(float(ankle[0]), float(ankle[1])),
+            subtalar_range=(float(subtalar[0]), float(subtalar[1])),
+            gravity_G=tuple(float(g) for g in data["gravity_G_mps2"]["value"]),
+            knee_angle=float(np.deg2rad(data["knee_angle_deg"]["value"])),
+            relaxation_reference_strain=float(data["ligament_relaxation_reference_strain"]["value"]),
+            rest_length_rule=str(data["ligament_rest_length"]["rule"]),
+            end_range_strain=float(data["ligament_rest_length"]["end_range_strain"]),
+            natural_range=tuple(tuple(float(np.deg2rad(v)) for v in data["ligament_rest_length"]["natural_range_deg"][j])
+                                for j in ("ankle", "subtalar")),
+        )
+    except (KeyError, TypeError, IndexError, ValueError) as exc:
+        raise DataFileError(f"{path}: missing or malformed field ({exc!r})") from exc
+    if constants.rest_length_rule not in ("range_end", "neutral_prestrain"):
+        raise DataFileError(f"{path}: ligament_rest_length.rule = {constants.rest_length_rule!r}, "
+                            "allowed: range_end, neutral_prestrain")
+    if not 0.0 <= constants.end_range_strain < 0.5:
+        raise DataFileError(f"{path}: ligament_rest_length.end_range_strain = {constants.end_range_strain}, "
+                            "allowed [0, 0.5)")
+    if constants.steady_state not in ("lambda1", "full"):
+        raise DataFileError(f"{path}: steady_state_tension = {constants.steady_state!r}, allowed: lambda1, full")
+    if not constants.force_cap_N > 0:
+        raise DataFileError(f"{path}: ligament_force_cap_N = {constants.force_cap_N}, must be > 0")
+    return constants
+
+
+@dataclass(frozen=True)
+class ElementPath:
+    """A force element's path: ordered points, each fixed to a body, given at neutral in G."""
+
+    name: str
+    kind: str  # "ligament" or "muscle"
+    bodies: tuple[str, ...]  # per point: "shank", "talus" or "foot"
+    points_G0: np.ndarray = field(repr=False)  # (n, 3) neutral positions in G
+
+
+@dataclass(frozen=True)
+class AnkleModel:
+    """Immutable ankle-foot model: data plus the compiled casadi Functions (see module docstring)."""
+
+    side: str
+    ligament_names: tuple[str, ...]
+    muscle_names: tuple[str, ...]
+    param_names: tuple[str, ...]
+    p_nominal: np.ndarray = field(repr=False)
+    q_lower: np.ndarray = field(repr=False)
+    q_upper: np.ndarray = field(repr=False)
+    axes: kinematics.BiaxialAxes = field(repr=False)
+    x_E0: np.ndarray = field(repr=False)  # interaction point in G at neutral
+    foot_mass: float = 0.0
+    foot_com_G0: np.ndarray = field(default=None, repr=False)
+    foot_inertia_G0: np.ndarray = field(default=None, repr=False)
+    gravity_G: np.ndarray = field(default=None, repr=False)
+    constants: ModelConstants = field(default=None, repr=False)
+    paths: tuple[ElementPath, ...] = field(default=(), repr=False)
+    lambda1: np.ndarray = field(default=None, repr=False)
+    relaxation_time: np.ndarray = field(default=None, repr=False)
+    muscle_vmax: np.ndarray = field(default=None, repr=False)  # optimal lengths per second
+    f_lengths: ca.Function = field(default=None, repr=False)
+    f_moment_arms: ca.Function = field(default=None, repr=False)
+    f_static: ca.Function = field(default=None, repr=False)
+    f_foot_rotation: ca.Function = field(default=None, repr=False)
+    f_interaction_point: ca.Function = field(default=None, repr=False)
+    f_rhs: ca.Function = field(default=None, repr=False)
+    f_element_forces: ca.Function = field(default=None, repr=False)
+    f_stiffness: ca.Function = field(default=None, repr=False)
+    f_mass_matrix: ca.Function = field(default=None, repr=False)
+    f_energy: ca.Function = field(default=None, repr=False)
+    f_static_lce: ca.Function = field(default=None, repr=False)
+
+    # -- sizes and indices -------------------------------------------------------------
+    @property
+    def n_lig(self) -> int:
+        return len(self.ligament_names)
+
+    @property
+    def n_mus(self) -> int:
+        return len(self.muscle_names)
+
+    @property
+    def n_states(self) -> int:
+        return 4 + self.n_lig + self.n_mus
+
+    def param_index(self, name: str) -> int:
+        try:
+            return self.param_names.index(name)
+        except ValueError:
+            raise ModelRangeError(
+                f"unknown model parameter {name!r}; known: {', '.join(self.param_names[:12])}, ..."
+            ) from None
+
+    def param(self, name: str) -> float:
+        return float(self.p_nominal[self.param_index(name)])
+
+    def with_params(self, **changes: float) -> np.ndarray:
+        """A copy of the nominal parameter vector with named entries changed."""
+        p = self.p_nominal.copy()
+        for name, value in changes.items():
+            p[self.param_index(name)] = value
+        return p
+
+    def check_pose(self, q, what: str = "pose") -> np.ndarray:
+        """Refuse poses outside the model's range with a message naming the angle and range."""
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.shape != (2,) or not np.all(np.isfinite(q)):
+            raise ModelRangeError(f"{what}: expected two finite angles (theta_a, theta_s), got {q!r}")
+        for i, label in enumerate(("ankle angle theta_a", "subtalar angle theta_s")):
+            if not self.q_lower[i] - 1e-12 <= q[i] <= self.q_upper[i] + 1e-12:
+                raise ModelRangeError(
+                    f"{what}: {label} = {np.rad2deg(q[i]):.2f} deg is outside the model range "
+                    f"[{np.rad2deg(self.q_lower[i]):.1f}, {np.rad2deg(self.q_upper[i]):.1f}] deg"
+                )
+        return q
+
+    # -- numeric conveniences (all through the casadi Functions) ----------------------------
+    def static(self, q, p=None) -> dict:
+        """Static (relaxed, activation 0) quantities at pose q as plain numpy data."""
+        q = self.check_pose(q)
+        p = self.p_nominal if p is None else p
+        t_lig, f_mus, Q_int, w, M_a, M_s = (np.asarray(v).reshape(-1) for v in self.f_static(q, p))
+        return {
+            "ligament_tension_N": dict(zip(self.ligament_names, t_lig.tolist())),
+            "muscle_force_N": dict(zip(self.muscle_names, f_mus.tolist())),
+            "generalised_force_Nm": Q_int.tolist(),
+            "wrench": dict(zip(WRENCH_LABELS, w.tolist())),
+            "reaction_moment_Nm": {"ankle": M_a.tolist(), "subtalar": M_s.tolist()},
+        }
+
+    def neutral_state(self, q=(0.0, 0.0), p=None) -> np.ndarray:
+        """State with the force elements relaxed at pose q: delta2 = 0, l_ce at static equilibrium."""
+        p = self.p_nominal if p is None else p
+        l_ce = np.asarray(self.f_static_lce(q, p)).reshape(-1)
+        return np.concatenate([np.asarray(q, float), [0.0, 0.0], np.zeros(self.n_lig), l_ce])
+
+
+def _body_point(axes: kinematics.BiaxialAxes, body: str, q, p_G0):
+    """Current position in G of a point fixed to ``body`` whose neutral position is ``p_G0``."""
+    if body == "shank":
+        return p_G0
+    if body == "talus":
+        return axes.transform_point_talus(q, p_G0)
+    if body == "foot":
+        return axes.transform_point_foot(q, p_G0)
+    raise DataFileError(f"unknown body {body!r}; allowed: shank, talus, foot")
+
+
+def _path_length(segments) -> ca.SX:
+    return sum(ca.norm_2(seg) for seg in segments)
+
+
+def build_model(anatomy, attachments, constants: ModelConstants | None = None, *, side: str = "right",
+                gravity_G=None, dissipative: bool = True) -> AnkleModel:
+    """Assemble the model from an anatomy (geometry.anatomy) and attachment data (geometry.attachments).
+
+    ``dissipative=False`` gives a conservative variant for energy checks: ligaments purely elastic
+    (F_lig, no viscoelastic state change) and no muscle forces; the state layout is unchanged.
+    """
+    constants = constants or load_model_constants()
+    ankle = anatomy.joint("ankle")
+    subtalar = anatomy.joint("subtalar")
+    axes = kinematics.BiaxialAxes.from_axes(
+        np.asarray(ankle.axis_G, float), np.asarray(ankle.position_G, float),
+        np.asarray(subtalar.axis_G, float), np.asarray(subtalar.position_G, float),
+        source="myo-sim joints ankle_angle_r (negated: + = plantarflexion) and subtalar_angle_r",
+    )
+    inertia = anatomy.foot_inertia
+    gravity = np.asarray(constants.gravity_G if gravity_G is None else gravity_G, float)
+
+    # Interaction point: sole plane (lowest foot point in G, z inferior) directly below the ankle centre.
+    sole_z = max(
+        float(np.max(np.asarray(anatomy.to_G(bone, anatomy.bones[bone].mesh.vertices))[:, 2]))
+        for bone in ("foot", "toes")
+    )
+    x_E0 = np.array([axes.point_ankle_G[0], axes.point_ankle_G[1], sole_z])
+
+    paths = []
+    for element in tuple(attachments.ligaments) + tuple(attachments.muscles):
+        kind = "ligament" if element in attachments.ligaments else "muscle"
+        bodies = tuple(BODY_OF_BONE[pt.bone] for pt in element.points)
+        points = np.asarray(attachments.points_G(element, anatomy), float)
+        if len(set(bodies)) < 2:
+            raise DataFileError(f"element {element.name}: all points on body {bodies[0]!r}; it spans no joint")
+        paths.append(ElementPath(element.name, kind, bodies, points))
+    lig_paths = [pth for pth in paths if pth.kind == "ligament"]
+    mus_paths = [pth for pth in paths if pth.kind == "muscle"]
+
+    # Nominal parameter vector.
+    names, values = [], []
+    lam1, tau = [], []
+    longest = _longest_lengths(axes, lig_paths, constants.natural_range)
+    for element, pth, L_max in zip(attachments.ligaments, lig_paths, longest):
+        neutral_length = float(sum(np.linalg.norm(np.diff(pth.points_G0, axis=0), axis=1)))
+        if "rest_length_m" in element.params:
+            rest = element.param("rest_length_m").value
+        elif constants.rest_length_rule == "range_end":
+            rest = L_max / (1.0 + constants.end_range_strain)
+        else:
+            rest = neutral_length * (1.0 - element.param("prestrain").value)
+        names += [f"{k},{element.name}" for k in LIGAMENT_PARAMS]
+        values += [rest, element.param("A_N").value, element.param("B").value]
+        lam1.append(element.param("lambda1").value)
+        tau.append(element.param("relaxation_time_s").value)
+    vmax = []
+    for element in attachments.muscles:
+        names += [f"{k},{element.name}" for k in MUSCLE_PARAMS]
+        values += [element.param("F_max_N").value, element.param("tendon_slack_length_m").value,
+                   element.param("optimal_fiber_length_m").value, element.param("pennation_rad").value]
+        vmax.append(element.param("max_contraction_velocity").value)
+    for pth in lig_paths:
+        names += [f"{k},{pth.name}" for k in ENDPOINT_PARAMS]
+        values += list(pth.points_G0[0]) + list(pth.points_G0[-1])
+
+    n_lig, n_mus = len(lig_paths), len(mus_paths)
+    p_nominal = np.asarray(values, float)
+    lam1 = np.asarray(lam1, float)
+    tau = np.asarray(tau, float)
+    vmax = np.asarray(vmax, float)
+
+    functions = _build_functions(axes, lig_paths, mus_paths, p_nominal.size, lam1, tau, vmax, x_E0,
+                                 inertia, gravity, constants, dissipative)
+    return AnkleModel(
+        side=side,
+        ligament_names=tuple(p.name for p in lig_paths),
+        muscle_names=tuple(p.name for p in mus_paths),
+        param_names=tuple(names),
+        p_nominal=p_nominal,
+        q_lower=np.array([constants.ankle_range[0], constants.subtalar_range[0]]),
+        q_upper=np.array([constants.ankle_range[1], constants.subtalar_range[1]]),
+        axes=axes,
+        x_E0=x_E0,
+        foot_mass=float(inertia.mass_kg),
+        foot_com_G0=np.asarray(inertia.com_G, float),
+        foot_inertia_G0=np.asarray(inertia.inertia_com_G, float),
+        gravity_G=gravity,
+        constants=constants,
+        paths=tuple(paths),
+        lambda1=lam1,
+        relaxation_time=tau,
+        muscle_vmax=vmax,
+        **functions,
+    )
+
+
+def _path_lengths(axes, paths, q, endpoints=None):
+    """Path lengths (5.18)-(5.19) of ``paths`` at q; ``endpoints[k]`` optionally replaces the first and
+    last neutral point of path k (6-vector, for attachment sensitivities)."""
+    lengths, all_points = [], []
+    for k, pth in enumerate(paths):
+        neutral = [ca.DM(pt) for pt in pth.points_G0]
+        if endpoints is not None:
+            neutral[0], neutral[-1] = endpoints[k][0:3], endpoints[k][3:6]
+        pts = [_body_point(axes, body, q, pt) for body, pt in zip(pth.bodies, neutral)]
+        all_points.append(pts)
+        lengths.append(_path_length([pts[i + 1] - pts[i] for i in range(len(pts) - 1)]))
+    return (ca.vertcat(*lengths) if lengths else ca.SX(0, 1)), all_points
+
+
+def _longest_lengths(axes, paths, natural_range, n_grid: int = 41) -> np.ndarray:
+    """Each path's longest length over the natural range box (grid search)."""
+    if not paths:
+        return np.zeros(0)
+    q = ca.SX.sym("q", 2)
+    f = ca.Function("L", [q], [_path_lengths(axes, paths, q)[0]])
+    (a0, a1), (s0, s1) = natural_range
+    A, S = np.meshgrid(np.linspace(a0, a1, n_grid), np.linspace(s0, s1, n_grid))
+    L = np.asarray(f.map(A.size)(np.vstack([A.ravel(), S.ravel()])))
+    return L.max(axis=1)
+
+
+def _split_params(p, n_lig: int, n_mus: int):
+    """Views of the parameter vector: ligament (l0, A, B), muscle (F_max, l_ts, l_opt, pennation), endpoints."""
+    lig = [p[3 * k: 3 * k + 3] for k in range(n_lig)]
+    base = 3 * n_lig
+    mus = [p[base + 4 * m: base + 4 * m + 4] for m in range(n_mus)]
+    base += 4 * n_mus
+    ends = [p[base + 6 * k: base + 6 * k + 6] for k in range(n_lig)]
+    return lig, mus, ends
+
+
+def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, inertia, gravity, constants,
+                     dissipative=True):
+    n_lig, n_mus = len(lig_paths), len(mus_paths)
+    SX = ca.SX
+    q = SX.sym("q", 2)
+    qd = SX.sym("qd", 2)
+    p = SX.sym("p", n_p)
+    lig_p, mus_p, ends_p = _split_params(p, n_lig, n_mus)
+    F_cap = constants.force_cap_N
+
+    # Current point positions of every element; ligament end points come from p (attachment sensitivity).
+    L_lig, lig_points = _path_lengths(axes, lig_paths, q, ends_p)
+    L_mus, mus_points = _path_lengths(axes, mus_paths, q)
+    J_lig = ca.jacobian(L_lig, q)
+    J_mus = ca.jacobian(L_mus, q)
+
+    # Foot kinematics: rotation, angular-velocity Jacobian, COM and interaction point.
+    R_G_foot = axes.R_G_foot(q)
+    J_omega = axes.angular_velocity_jacobian(q)  # 3x2: omega = J_omega qd
+    x_com = axes.transform_point_foot(q, ca.DM(np.asarray(inertia.com_G, float)))
+    x_E = axes.transform_point_foot(q, ca.DM(x_E0))
+    J_com = ca.jacobian(x_com, q)
+    J_E = ca.jacobian(x_E, q)
+    g = ca.DM(gravity)
+    m_f = float(inertia.mass_kg)
+    Q_gravity = ca.mtimes(J_com.T, m_f * g)
+    # Wrench map: generalised force of a wrench [F; M about x_E] applied to the foot.
+    G_w = ca.horzcat(J_E.T, J_omega.T)  # 2x6
+
+    # ---- statics -------------------------------------------------------------------------
+    t_lig_static = []
+    for k in range(n_lig):
+        l0, A, B = lig_p[k][0], lig_p[k][1], lig_p[k][2]
+        eps = (L_lig[k] - l0) / l0
+        t_lig_static.append(ligament.steady_state_tension(eps, A, B, float(lam1[k]), F_cap, mode=constants.steady_state))
+    f_mus_static, lce_static = [], []
+    for m in range(n_mus):
+        F_max, l_ts, l_opt, penn = (mus_p[m][i] for i in range(4))
+        f_mus_static.append(muscle.static_passive_force(L_mus[m], F_max, l_opt, l_ts, penn))
+        lce_static.append(muscle.static_passive_fiber_length(L_mus[m], F_max, l_opt, l_ts, penn))
+    t_lig_static = ca.vertcat(*t_lig_static) if n_lig else SX(0, 1)
+    f_mus_static = ca.vertcat(*f_mus_static) if n_mus else SX(0, 1)
+    lce_static = ca.vertcat(*lce_static) if n_mus else SX(0, 1)
+
+    Q_elements_static = -(ca.mtimes(J_lig.T, t_lig_static) + ca.mtimes(J_mus.T, f_mus_static))
+    Q_int = Q_elements_static + Q_gravity
+    # Minimal-norm holding wrench (6.3): G w = -Q_int, w = G^T (G G^T)^-1 (-Q_int).
+    w_star = ca.mtimes(G_w.T, ca.solve(ca.mtimes(G_w, G_w.T), -Q_int))
+
+    # Reaction moments (5.32)/(5.33) at rest, from the element forces as point loads (5.22)-(5.24).
+    x_A = ca.DM(axes.point_ankle_G)
+    x_S = axes.transform_point_talus(q, ca.DM(axes.point_subtalar_G))
+    moment_about_A = ca.DM.zeros(3)  # of all loads on talus + foot
+    moment_about_S = ca.DM.zeros(3)  # of all loads on the foot
+    moment_about_A = SX(moment_about_A)
+    moment_about_S = SX(moment_about_S)
+    force_on_foot = SX.zeros(3)
+    for paths_group, pts_group, tensions in ((lig_paths, lig_points, t_lig_static), (mus_paths, mus_points, f_mus_static)):
+        for k, (pth, pts) in enumerate(zip(paths_group, pts_group)):
+            for i, (body, p_i) in enumerate(zip(pth.bodies, pts)):
+                if body == "shank":
+                    continue
+                direction = SX.zeros(3)
+                if i + 1 < len(pts):
+                    seg = pts[i + 1] - p_i
+                    direction += seg / ca.norm_2(seg)
+                if i > 0:
+                    seg = p_i - pts[i - 1]
+                    direction -= seg / ca.norm_2(seg)
+                force = tensions[k] * direction
+                moment_about_A += ca.cross(p_i - x_A, force)
+                if body == "foot":
+                    moment_about_S += ca.cross(p_i - x_S, force)
+                    force_on_foot += force
+    F_ext, M_ext = w_star[0:3], w_star[3:6]
+    gravity_force = m_f * g
+    M_r_ankle = -(moment_about_A + M_ext + ca.cross(x_E - x_A, F_ext) + ca.cross(x_com - x_A, gravity_force))
+    M_r_subtalar = -(moment_about_S + M_ext + ca.cross(x_E - x_S, F_ext) + ca.cross(x_com - x_S, gravity_force))
+
+    f_static = ca.Function(
+        "ankle_static", [q, p], [t_lig_static, f_mus_static, Q_int, w_star, M_r_ankle, M_r_subtalar],
+        ["q", "p"], ["t_lig", "f_mus", "Q_int", "w_star", "M_r_ankle", "M_r_subtalar"],
+    )
+    # Stiffness (9.1): derivative of the resistive moment -Q_int (what holds the pose) w.r.t. q.
+    K = ca.jacobian(-Q_int, q)
+    f_stiffness = ca.Function("ankle_stiffness", [q, p], [K], ["q", "p"], ["K"])
+    f_lengths = ca.Function("element_lengths", [q, p], [L_lig, L_mus], ["q", "p"], ["L_lig", "L_mus"])
+    f_moment_arms = ca.Function("moment_arms", [q, p], [-J_lig, -J_mus], ["q", "p"], ["R_lig", "R_mus"])
+    f_foot_rotation = ca.Function("R_G_foot", [q], [R_G_foot], ["q"], ["R_G_foot"])
+    f_interaction_point = ca.Function("x_E", [q], [x_E], ["q"], ["x_E"])
+    f_static_lce = ca.Function("static_lce", [q, p], [lce_static], ["q", "p"], ["l_ce"])
+
+    # ---- dynamics (5.45)-(5.47) ---------------------------------------------------------------
+    delta2 = SX.sym("delta2", n_lig)
+    l_ce = SX.sym("l_ce", n_mus)
+    act = SX.sym("activation", n_mus)
+    w_ext = SX.sym("w_ext", 6)
+    x = ca.vertcat(q, qd, delta2, l_ce)
+    Ldot_lig = ca.mtimes(J_lig, qd)
+    Ldot_mus = ca.mtimes(J_mus, qd)
+    f_lig, delta2_dot = [], []
+    for k in range(n_lig):
+        l0, A, B = lig_p[k][0], lig_p[k][1], lig_p[k][2]
+        lam = float(lam1[k])
+        c2 = ligament.c2_from_relaxation_time(float(tau[k]), l0, A, B, lam, constants.relaxation_reference_strain)
+        delta1 = L_lig[k] - l0
+        if dissipative:
+            f_lig.append(ligament.viscoelastic_force(delta1, delta2[k], l0, A, B, lam, F_cap))
+            delta2_dot.append(ligament.delta2_rate(Ldot_lig[k], delta2[k], l0, A, B, lam, c2, F_cap))
+        else:
+            f_lig.append(ligament.elastic_force(delta1 / l0, A, B, F_cap))
+            delta2_dot.append(SX(0))
+    f_mus, lce_dot = [], []
+    for m in range(n_mus):
+        F_max, l_ts, l_opt, penn = (mus_p[m][i] for i in range(4))
+        v_max = float(vmax[m]) * l_opt
+        if dissipative:
+            f_mus.append(muscle.tendon_force(L_mus[m], l_ce[m], F_max, l_ts, penn))
+            lce_dot.append(muscle.fiber_velocity(L_mus[m], l_ce[m], act[m], F_max, l_opt, l_ts, penn, v_max))
+        else:
+            f_mus.append(SX(0))
+            lce_dot.append(SX(0))
+    f_lig = ca.vertcat(*f_lig) if n_lig else SX(0, 1)
+    f_mus = ca.vertcat(*f_mus) if n_mus else SX(0, 1)
+    delta2_dot = ca.vertcat(*delta2_dot) if n_lig else SX(0, 1)
+    lce_dot = ca.vertcat(*lce_dot) if n_mus else SX(0, 1)
+
+    # Lagrangian mass matrix and velocity terms of the foot (equal to the projected (5.32)/(5.33)).
+    I_G = ca.mtimes([R_G_foot, ca.DM(np.asarray(inertia.inertia_com_G, float)), R_G_foot.T])
+    M = m_f * ca.mtimes(J_com.T, J_com) + ca.mtimes([J_omega.T, I_G, J_omega])
+    omega = ca.mtimes(J_omega, qd)
+    v_com = ca.mtimes(J_com, qd)
+    a_com_bias = ca.jtimes(v_com, q, qd)  # (dJ/dt) qd
+    alpha_bias = ca.jtimes(omega, q, qd)
+    bias = m_f * ca.mtimes(J_com.T, a_com_bias) + ca.mtimes(
+        J_omega.T, ca.mtimes(I_G, alpha_bias) + ca.cross(omega, ca.mtimes(I_G, omega)))
+    Q = -(ca.mtimes(J_lig.T, f_lig) + ca.mtimes(J_mus.T, f_mus)) + Q_gravity + ca.mtimes(G_w, w_ext)
+    qdd = ca.solve(M, Q - bias)
+    x_dot = ca.vertcat(qd, qdd, delta2_dot, lce_dot)
+    f_rhs = ca.Function("ankle_rhs", [x, act, w_ext, p], [x_dot], ["x", "activation", "w_ext", "p"], ["x_dot"])
+    f_element_forces = ca.Function("element_forces", [x, p], [f_lig, f_mus], ["x", "p"], ["f_lig", "f_mus"])
+    f_mass_matrix = ca.Function("mass_matrix", [q], [M], ["q"], ["M"])
+    kinetic = 0.5 * ca.mtimes([qd.T, M, qd])
+    potential_gravity = -m_f * ca.dot(g, x_com)
+    f_energy = ca.Function("foot_energy", [q, qd], [kinetic, potential_gravity], ["q", "qd"], ["kinetic", "potential_gravity"])
+
+    return dict(
+        f_lengths=f_lengths, f_moment_arms=f_moment_arms, f_static=f_static, f_foot_rotation=f_foot_rotation,
+        f_interaction_point=f_interaction_point, f_rhs=f_rhs, f_element_forces=f_element_forces,
+        f_stiffness=f_stiffness, f_mass_matrix=f_mass_matrix, f_energy=f_energy, f_static_lce=f_static_lce,
+    )
+
+
+@lru_cache(maxsize=8)
+def build_default_model(side: str = "right", knee_angle_deg: float | None = None,
+                        gravity_G: tuple[float, float, float] | None = None) -> AnkleModel:
+    """The default model: myo-sim anatomy, data/attachments.yaml, data/model.yaml."""
+    from geometry.anatomy import load_default_anatomy
+    from geometry.attachments import load_attachments
+
+    constants = load_model_constants()
+    knee = constants.knee_angle if knee_angle_deg is None else float(np.deg2rad(knee_angle_deg))
+    anatomy = load_default_anatomy(side=side, knee_angle=knee)
+    attachments = load_attachments()
+    return build_model(anatomy, attachments, constants, side=side, gravity_G=gravity_G)

@@ -1,0 +1,51 @@
+# Model-wide constants of the ankle-foot model (biomech.model).
+# Ligament and muscle data are in attachments.yaml; bone geometry, joint axes and foot inertia are
+# read at run time from the installed myo-sim package (geometry.anatomy).
+schema: anklerehab.model
+version: 1
+
+ligament_force_cap_N:
+  value: 500.0
+  source: "thesis Sec. 5.2.1, F_thres = 500 N (close to the largest failure load in Funk et al. 2000)"
+
+steady_state_tension:
+  value: lambda1
+  source: "assumed (spec ch5 2.2, ambiguity 11): the steady-state tension is lambda1 * F_lig; 'full' gives F_lig"
+
+# Range of (theta_a, theta_s) over which the model is evaluated. Not a physiological limit: the
+# thesis evaluates its model up to these angles (Ch 6 trajectory to 40/25 deg, Ch 7 stiffness grid
+# +-40 deg x +-30 deg); outside it the straight-line element paths are not trusted.
+range_deg:
+  ankle: {value: [-40.0, 45.0], source: "thesis Ch 7 stiffness grid (theta_a +-40 deg) and Sec. 6.3 (40 deg end point); +5 deg margin in plantarflexion assumed"}
+  subtalar: {value: [-30.0, 30.0], source: "thesis Ch 7 stiffness grid (theta_s +-30 deg)"}
+
+# Interaction point x_E on the sole, fixed in the foot (thesis Sec. 5.4 gives no location).
+interaction_point:
+  rule: below_ankle_on_sole
+  source: "assumed (spec ch5 10 #5): the point of the sole plane (lowest foot-mesh point) directly below the ankle joint centre at neutral"
+
+gravity_G_mps2:
+  value: [0.0, 0.0, 9.81]
+  source: "spec ch5 1 [INFERRED]: G has z inferior, shank vertical; override for the robot's seated posture"
+
+knee_angle_deg:
+  value: 0.0
+  source: "assumed (spec ch5 10 #16): fixed knee angle for the biarticular gastrocnemius; configurable"
+
+ligament_relaxation_reference_strain:
+  value: 0.05
+  source: "assumed (spec ch5 2.3): c2 = tau * lambda2 * dF_lig/deps(eps_ref) / l0 with eps_ref = 0.05"
+
+# Ligament rest lengths. The thesis sets them interactively and does not publish them (spec ch5
+# 2.3); its passive curves have small moments near neutral (Fig 6.1), and in vivo the ATFL lengthens
+# by ~28 % from neutral to full plantarflexion (de Asla et al. 2009, J Orthop Surg Res 4:7), so a
+# ligament slack exactly at neutral would carry thousands of newtons at the end of the range.
+ligament_rest_length:
+  rule: range_end
+  end_range_strain: 0.06
+  natural_range_deg: {ankle: [-30.0, 40.0], subtalar: [-20.0, 20.0]}
+  source: "assumed: each ligament is taut only near the end of the natural range: l0 = L_max / (1 + 0.06),
+    L_max = its longest length over the natural range (ankle -30..40 deg: Table 3.1 DF 24.7 / PF 40.9 deg
+    means, rounded to myo-sim's ankle_angle_r range; subtalar +-20 deg: myo-sim/gait2392 subtalar range).
+    rule 'neutral_prestrain' uses each ligament's 'prestrain' from attachments.yaml instead; a ligament's
+    'rest_length_m' overrides both."
