@@ -131,11 +131,10 @@ def run_report(
             a, b = plots_mod.plot_pose_maps(grid, out / "map_dominant.png", out / "map_magnitude.png")
             files += [a.name, b.name]
 
-    wrench = problem.wrench_indices()
     for i, pose in enumerate(poses):
         sub = top[top["pose"] == i]
         entry = {"ankle_deg": sens.deg(pose[0]), "subtalar_deg": sens.deg(pose[1]),
-                 "nominal_wrench": _wrench_dict(grad.nominal[i, wrench]), "median_wrench": medians[i],
+                 "nominal_wrench": _wrench_dict(grad.nominal[i]), "median_wrench": medians[i],
                  "top3": {name: [{"parameter": r.parameter, "gradient": float(r.gradient)}
                                  for r in sub[sub["output"] == name].itertuples()] for name in sens.WRENCH_NAMES}}
         if i in sobol_by_pose:

@@ -1,0 +1,17 @@
+"""Global (Sobol) indices: which parameters drive the holding moment My and the CFL tension at the
+pronated pose, when all static parameters vary within +-5 % at once.
+
+    MPLBACKEND=Agg .venv/bin/python examples/sensitivity_sobol.py
+"""
+import numpy as np
+
+from optimize import sensitivity as sens
+
+problem = sens.problem_from_model()
+pose = np.radians([[-30.0, -20.0]])
+outputs = ["My"] + [n for n in problem.output_names if n.startswith("t_lig,")][:1]
+df = sens.sobol_indices(problem, outputs, pose, n_base=512, spread=0.05, seed=0, progress=True)
+for name in outputs:
+    top = df[df.output == name].sort_values("ST", ascending=False).head(5)
+    print(f"\n{name}: sum S1 = {df[df.output == name].S1.sum():.2f}")
+    print(top[["parameter", "S1", "ST"]].to_string(index=False, float_format="%.3f"))
