@@ -433,10 +433,18 @@ def rest_length_dominance(result: GradientResult, n: int = 3, outputs: Sequence[
         f"The thesis's conclusion (ligament and tendon rest lengths dominate) {verdict} for this model: "
         f"{int(rest.sum())} of {len(top)} top-{n} entries and {int(rest[rank1].sum())} of {int(rank1.sum())} "
         f"rank-1 entries are rest lengths, carrying {100 * share:.0f} % of the summed |p dw/dp|; "
-        f"other parameters in the top {n}: {other_txt}. "
-        "Why: an element's force depends on its strain (L - l0)/l0, so a 1 % change of l0 moves the strain "
-        "by about (1 + strain)/strain % (tens of % for a few % strain) and the exponential laws amplify it, "
-        "whereas A and F_max scale forces only proportionally (relative sensitivity <= 1).")
+        f"other parameters in the top {n}: {other_txt}. ")
+    if holds:
+        statement += (
+            "Why: an element's force depends on its strain (L - l0)/l0, so a 1 % change of l0 moves the strain "
+            "by about (1 + strain)/strain % (tens of % at a few % strain) and the exponential laws amplify "
+            "that, whereas A and F_max scale forces only proportionally (relative sensitivity <= 1); optimal "
+            "fibre lengths, where they appear, act the same way through the passive fibre strain.")
+    else:
+        statement += (
+            "Rest lengths dominate where the loaded elements are taut at small strain; here the parameters "
+            "listed above carry a comparable share, so the wrench at these poses is not governed by the "
+            "rest lengths alone.")
     return {"holds": holds, "top_n": n, "entries": int(len(top)), "rest_length_entries": int(rest.sum()),
             "rank1_entries": int(rank1.sum()), "rest_length_rank1_entries": int(rest[rank1].sum()),
             "fraction_top": frac_top, "fraction_rank1": frac_rank1, "share_of_abs_scaled_gradient": share,
@@ -474,10 +482,13 @@ def sobol_analyze(problem: SensitivityProblem, values: np.ndarray, spread: float
     values = np.asarray(values, dtype=float).reshape(-1)
     if not np.all(np.isfinite(values)):
         raise AnkleRehabError("sobol: the output is not finite for some parameter sets")
+    index = pd.Index(problem.param_names, name="parameter")
+    if np.ptp(values) == 0.0:
+        # A constant output (e.g. a slack ligament's zero tension) has no variance to apportion.
+        return pd.DataFrame(np.nan, index=index, columns=["S1", "S1_conf", "ST", "ST_conf"])
     res = sobol_analysis.analyze(_salib_problem(problem, spread), values, calc_second_order=False, seed=seed,
                                  print_to_console=False)
-    return pd.DataFrame({k: res[k] for k in ("S1", "S1_conf", "ST", "ST_conf")},
-                        index=pd.Index(problem.param_names, name="parameter"))
+    return pd.DataFrame({k: res[k] for k in ("S1", "S1_conf", "ST", "ST_conf")}, index=index)
 
 
 def sobol_indices(problem: SensitivityProblem, output: str | Callable[[np.ndarray], np.ndarray] | Sequence[str] = "Fx",
@@ -490,7 +501,7 @@ def sobol_indices(problem: SensitivityProblem, output: str | Callable[[np.ndarra
     ``output``: an output name (``"My"``, ``"t_lig,CFL"``), a list of names, or a callable
     ``f(P) -> values`` taking the (n, k) parameter sets (for instance the cost of an optimal path); a
     callable ignores ``poses``. Returns a long table: pose (if any), output, parameter, S1, S1_conf,
-    ST, ST_conf.
+    ST, ST_conf; the indices are NaN for an output that is constant over the box.
     """
     X = sobol_samples(problem, n_base, spread, seed)
     if callable(output):

@@ -93,11 +93,17 @@ def plot_sobol(df: pd.DataFrame, path, n: int = 12) -> Path:
     return _save(fig, path)
 
 
+def _cell_edges(centres: np.ndarray) -> tuple[float, float]:
+    """imshow extent so that each cell is centred on its grid angle."""
+    half = 0.5 * (centres[-1] - centres[0]) / (len(centres) - 1) if len(centres) > 1 else 0.5
+    return float(centres[0] - half), float(centres[-1] + half)
+
+
 def plot_pose_maps(grid: PoseGridResult, path_dominant, path_magnitude, outputs: Sequence[str] = WRENCH_NAMES) -> tuple[Path, Path]:
     """Two maps over the pose grid, one panel per output: the most influential parameter (categories)
     and log10 |p dy/dp| of that parameter (the output's change per 100 % parameter change)."""
     names = grid.gradients.param_names
-    extent = [grid.subtalar_deg[0], grid.subtalar_deg[-1], grid.ankle_deg[0], grid.ankle_deg[-1]]
+    extent = [*_cell_edges(grid.subtalar_deg), *_cell_edges(grid.ankle_deg)]
     doms = {o: grid.dominant(o) for o in outputs}
     used = sorted({int(j) for d in doms.values() for j in np.unique(d)})
     code = {j: i for i, j in enumerate(used)}

@@ -120,7 +120,8 @@ def run_report(
             sub = df[df["pose"] == i]
             sobol_by_pose[i] = {
                 name: [{"parameter": r.parameter, "S1": float(r.S1), "ST": float(r.ST)}
-                       for r in sub[sub["output"] == name].sort_values("ST", ascending=False).head(3).itertuples()]
+                       for r in sub[sub["output"] == name].dropna(subset=["ST"]).sort_values("ST", ascending=False)
+                .head(3).itertuples()]
                 for name in sobol_outputs}
             if plots:
                 files.append(plots_mod.plot_sobol(sub, out / f"sobol_pose{i}.png").name)

@@ -41,8 +41,13 @@ _MAPPED: dict[tuple[str, int], ca.Function] = {}
 
 
 def function_key(function: ca.Function) -> str:
-    """Content hash of a CasADi function (its serialised form)."""
-    return hashlib.sha256(function.serialize().encode()).hexdigest()[:16]
+    """Content hash of a CasADi function (its serialised form; for functions CasADi cannot
+    serialise, such as Python callbacks, its printed signature, which only runs locally anyway)."""
+    try:
+        text = function.serialize()
+    except RuntimeError:
+        text = f"unserialisable:{function}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _mapped(key: str, function: ca.Function, n: int) -> ca.Function:

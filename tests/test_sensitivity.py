@@ -150,3 +150,29 @@ def test_pose_outside_range_and_unknown_output():
         sens.monte_carlo(pr, np.radians([[0.0, -31.0]]), n_samples=5)
     with pytest.raises(AnkleRehabError, match=r"output 'Qz' is unknown"):
         sens.sobol_indices(pr, "Qz", n_base=8)
+
+
+def test_sobol_of_a_constant_output_is_nan_not_zero():
+    df = sens.sobol_indices(ishigami_problem(), ["Fz", "Fx"], poses=[[0.0, 0.0]], n_base=64)
+    assert df[df.output == "Fz"][["S1", "ST"]].isna().all().all()
+    assert df[df.output == "Fx"]["ST"].notna().all()
+
+
+def test_opaque_functions_work_too():
+    # A Python callback (numbers only, no symbolic expression): CasADi embeds it as a call node.
+    class NumpyOnly(ca.Callback):  # numpy inside: works on numbers only, not on SX symbols
+        def __init__(self):
+            ca.Callback.__init__(self)
+            self.construct("numpy_only", {"enable_fd": True})
+
+        def eval(self, args):
+            return [ca.DM(np.exp(np.asarray(args[0], dtype=float)))]
+
+    cb = NumpyOnly()
+    q, p = ca.MX.sym("q", 2), ca.MX.sym("p", 2)
+    w = ca.vertcat(cb(p[0]) * p[1], p[1] * q[0], p[0], p[1], p[0] * p[1], p[1])
+    pr = sens.make_problem(ca.Function("f", [q, p], [w]), ("l_lig0,X", "A,X"), [0.5, 2.0], [-1, -1], [1, 1])
+    mc = sens.monte_carlo(pr, [[0.1, 0.0]], n_samples=20, seed=0, chunk_size=7)
+    np.testing.assert_allclose(mc.outputs[0, :, 0], np.exp(mc.samples[:, 0]) * mc.samples[:, 1], rtol=1e-12)
+    g = sens.gradient_matrix(pr, [[0.1, 0.0]])
+    np.testing.assert_allclose(g.relative[0, 0], [0.5, 1.0], rtol=1e-5)  # d ln(e^a b)/d ln a = a
