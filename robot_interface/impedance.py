@@ -1,0 +1,357 @@
+"""Task-space impedance control with redundancy resolution (thesis Ch 8, Sections 8.3-8.4).
+
+Per outer sample (3 ms, spec ch3 §8.7):
+
+1. forward kinematics from the measured actuator lengths (Gauss-Newton (8.55), warm-started from
+   the previous sample, about the current centre-of-rotation estimate);
+2. the orientation rate by a backward difference through a first-order low pass (spec §10 #20);
+3. the impedance law with gravity compensation (8.45)-(8.46):
+   ``tau_c = tau_d + B (theta_dot_d - theta_dot) + K (theta_d - theta) + G_lhs(theta)``;
+4. redundancy resolution (8.47)-(8.51): ``F_c = (J^+)^T tau_c + lambda v0`` with ``lambda`` chosen
+   so that the total vertical actuator force ``v_z^T F_c`` equals ``f_vert_d``;
+5. the force command goes to the inner MIMO force loop of Ch 7 (0.75 ms,
+   :class:`robot_interface.force_control.MimoForceController`), whose gain matrix is re-computed
+   at the outer rate for the current pose.
+
+Steps 1-4 are one ``casadi.Function`` (:meth:`ImpedanceController.step_function`), so the whole
+outer step can be code-generated (``robot_interface.platform.NativeFunction``).
+
+Centre of rotation (8.57)-(8.63): :func:`pivot_yaw_estimate` solves for the instantaneous pivot
+and the yaw from the four lengths and the inclinometer's pitch/roll; :class:`CentreOfRotationRLS`
+fits the fixed centre ``t0*`` and the offset ``Delta_t0`` by recursive least squares; the adjusted
+Jacobian (8.63) is the platform Jacobian about the estimated centre (``P_i - t0*``).
+
+Signs: actuator forces positive in compression (pushing the platform away from the base, along
+L_hat), as the load cells of Ch 7 report them; ``tau`` generalised torques conjugate to the XYZ
+Euler rates; ``f_vert < 0`` compresses the ankle (8.49).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from anklerehab.errors import AnkleRehabError, ModelRangeError, SolverError, require_finite
+from robot_interface.actuators import ActuatorHardware, ControllerTiming
+from robot_interface.force_control import GainSchedule, MimoForceController, decoupled_basis
+from robot_interface.platform import Platform, rotation_xyz
+from robot_interface.platform_dynamics import PlatformDynamics
+
+#: Thesis Sec 8.5 / (8.64): isotropic K_d = 10 N m/rad, B_d = 2 N m s/rad, f_vert,d = -150 N.
+THESIS_STIFFNESS = 10.0
+THESIS_DAMPING = 2.0
+THESIS_VERTICAL_FORCE = -150.0
+OUTER_PERIOD_S = 0.003
+INNER_PERIOD_S = 0.00075
+
+
+def _mat3(name: str, value) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = float(a) * np.eye(3)
+    if a.shape != (3, 3) or not np.all(np.isfinite(a)):
+        raise AnkleRehabError(f"{name}: expected a scalar or a finite 3x3 matrix, got {np.asarray(value).tolist()}")
+    if np.min(np.linalg.eigvalsh(0.5 * (a + a.T))) < -1e-9:
+        raise AnkleRehabError(f"{name}: must be positive semi-definite, got {a.tolist()}")
+    a = a.copy()
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class ImpedanceParams:
+    """Gains and rates of the outer loop (SI). ``velocity_cutoff_hz``: low pass of the differentiated
+    orientation (spec §10 #20: backward difference + 15 Hz). ``fk_iterations``: Gauss-Newton steps
+    per sample (warm start)."""
+
+    stiffness: np.ndarray = field(default_factory=lambda: THESIS_STIFFNESS * np.eye(3))
+    damping: np.ndarray = field(default_factory=lambda: THESIS_DAMPING * np.eye(3))
+    vertical_force: float = THESIS_VERTICAL_FORCE
+    outer_period: float = OUTER_PERIOD_S
+    inner_period: float = INNER_PERIOD_S
+    velocity_cutoff_hz: float = 15.0
+    fk_iterations: int = 2
+    gravity_compensation: bool = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "stiffness", _mat3("ImpedanceParams.stiffness (N m/rad)", self.stiffness))
+        object.__setattr__(self, "damping", _mat3("ImpedanceParams.damping (N m s/rad)", self.damping))
+        require_finite("ImpedanceParams.vertical_force", self.vertical_force, low=-2000.0, high=2000.0, unit=" N")
+        require_finite("ImpedanceParams.outer_period", self.outer_period, low=1e-4, high=0.1, unit=" s")
+        require_finite("ImpedanceParams.inner_period", self.inner_period, low=1e-5, high=self.outer_period, unit=" s")
+        n = self.outer_period / self.inner_period
+        if abs(n - round(n)) > 1e-6:
+            raise AnkleRehabError(f"ImpedanceParams: outer_period {self.outer_period:g} s must be a whole number of "
+                                  f"inner periods ({self.inner_period:g} s), got {n:g}")
+        require_finite("ImpedanceParams.velocity_cutoff_hz", self.velocity_cutoff_hz, low=0.1, high=1e4, unit=" Hz")
+        if not (isinstance(self.fk_iterations, int) and 1 <= self.fk_iterations <= 10):
+            raise AnkleRehabError(f"ImpedanceParams.fk_iterations = {self.fk_iterations!r}: allowed 1..10")
+
+    @property
+    def inner_steps(self) -> int:
+        return int(round(self.outer_period / self.inner_period))
+
+    @property
+    def filter_alpha(self) -> float:
+        """Pole of the discrete first-order low pass at the outer rate."""
+        return math.exp(-2 * math.pi * self.velocity_cutoff_hz * self.outer_period)
+
+
+@dataclass(frozen=True)
+class OuterCommand:
+    """One outer sample, plain data (SI)."""
+
+    theta: np.ndarray          # estimated orientation (rad)
+    theta_dot: np.ndarray      # filtered rate (rad/s)
+    fk_residual: float         # RMS length residual of the forward kinematics (m)
+    force: np.ndarray          # F_c (N, compression positive)
+    tau: np.ndarray            # tau_c (N m, generalised)
+    lam: float                 # null-space multiplier (N)
+    vertical_force: float      # v_z^T F_c (N)
+    J: np.ndarray              # 4 x 3
+
+
+class ImpedanceController:
+    """The outer loop: FK, rate filter, impedance law (8.46), gravity term (8.45), null-space
+    regulation of the vertical force (8.51). Stateful only in (theta, theta_dot) of the previous
+    sample; gains can change per call (variable impedance, safe-stop ramps)."""
+
+    def __init__(self, platform: Platform, dynamics: PlatformDynamics | None, params: ImpedanceParams = ImpedanceParams(),
+                 centre=None, compiled: bool = False):
+        if platform.geometry.n_links != 4:
+            raise ModelRangeError(f"ImpedanceController: the null-space regulation needs 4 links, got {platform.geometry.n_links}")
+        if params.gravity_compensation and dynamics is None:
+            raise AnkleRehabError("ImpedanceController: gravity_compensation needs PlatformDynamics (data/platform.yaml dynamics:)")
+        self.platform, self.dynamics, self.params = platform, dynamics, params
+        self.centre = np.array(platform.geometry.centre if centre is None else centre, dtype=float).reshape(3)
+        self.function = self.step_function()
+        self._call = self._casadi_call
+        if compiled:
+            from robot_interface.platform import NativeFunction
+            self._native = NativeFunction.build(self.function)
+            self._call = self._native
+        self.reset()
+
+    # ---- the symbolic outer step ----------------------------------------------------------------
+    def step_function(self, name: str = "impedance_outer_step") -> ca.Function:
+        """(l_meas, theta_prev, theta_dot_prev, theta_d, theta_dot_d, tau_d, K, B, f_vert_d, centre,
+        alpha, T) -> (theta, theta_dot, fk_rms, F_c, tau_c, lambda, f_vert, J)."""
+        p = self.params
+        kin = self.platform.control_function(n_iter=p.fk_iterations)
+        sym = ca.SX.sym
+        lm, th_prev, thd_prev = sym("l_meas", 4), sym("theta_prev", 3), sym("theta_dot_prev", 3)
+        th_d, thd_d, tau_d = sym("theta_d", 3), sym("theta_dot_d", 3), sym("tau_d", 3)
+        K, B = sym("K", 3, 3), sym("B", 3, 3)
+        fv, c, alpha, T = sym("f_vert_d"), sym("centre", 3), sym("alpha"), sym("T")
+        th, rms, J, JpT, v0, vz = kin(lm, th_prev, c)
+        thd = alpha * thd_prev + (1 - alpha) * (th - th_prev) / T
+        tau = tau_d + ca.mtimes(B, thd_d - thd) + ca.mtimes(K, th_d - th)
+        if p.gravity_compensation:
+            tau = tau + self.dynamics.f_gravity_term(th)
+        F_min = ca.mtimes(JpT, tau)
+        lam = (fv - ca.dot(vz, F_min)) / ca.dot(vz, v0)        # (8.51); v_z^T v0 ~ 1.9 in the workspace
+        F = F_min + lam * v0
+        return ca.Function(name, [lm, th_prev, thd_prev, th_d, thd_d, tau_d, K, B, fv, c, alpha, T],
+                           [th, thd, rms, F, tau, lam, ca.dot(vz, F), J],
+                           ["l_meas", "theta_prev", "theta_dot_prev", "theta_d", "theta_dot_d", "tau_d", "K", "B",
+                            "f_vert_d", "centre", "alpha", "T"],
+                           ["theta", "theta_dot", "fk_rms", "F_c", "tau_c", "lambda", "f_vert", "J"])
+
+    def _casadi_call(self, *args):
+        return [np.asarray(v) for v in self.function(*args)]
+
+    # ---- state ----------------------------------------------------------------------------------
+    def reset(self, theta=(0.0, 0.0, 0.0), theta_dot=(0.0, 0.0, 0.0)) -> None:
+        self.theta = np.array(theta, dtype=float).reshape(3)
+        self.theta_dot = np.array(theta_dot, dtype=float).reshape(3)
+        self._started = False
+
+    def set_centre(self, centre) -> None:
+        """Use an estimated centre of rotation (8.61)-(8.63) from now on."""
+        c = np.asarray(centre, dtype=float).reshape(3)
+        if not np.all(np.isfinite(c)):
+            raise AnkleRehabError(f"centre: expected 3 finite coordinates (m), got {c.tolist()}")
+        self.centre = c
+
+    def step(self, lengths, theta_d, theta_dot_d=(0.0, 0.0, 0.0), tau_d=(0.0, 0.0, 0.0), *, stiffness=None,
+             damping=None, vertical_force=None, max_fk_residual: float = 1e-3) -> OuterCommand:
+        """One outer sample from measured lengths (m). Raises SolverError when the forward
+        kinematics does not reproduce the lengths within ``max_fk_residual`` (m)."""
+        p = self.params
+        K = p.stiffness if stiffness is None else stiffness
+        B = p.damping if damping is None else damping
+        fv = p.vertical_force if vertical_force is None else float(vertical_force)
+        alpha = p.filter_alpha if self._started else 1.0      # no rate from a single sample
+        out = self._call(np.asarray(lengths, float), self.theta, self.theta_dot, np.asarray(theta_d, float),
+                         np.asarray(theta_dot_d, float), np.asarray(tau_d, float), np.asarray(K, float),
+                         np.asarray(B, float), fv, self.centre, alpha, p.outer_period)
+        th, thd, rms = out[0].ravel(), out[1].ravel(), float(np.ravel(out[2])[0])
+        if not (rms <= max_fk_residual and np.all(np.isfinite(th))):
+            raise SolverError(f"forward kinematics: RMS length residual {rms:.3g} m > {max_fk_residual:g} m at "
+                              f"lengths {np.round(np.asarray(lengths, float), 5).tolist()} m")
+        self.theta, self.theta_dot, self._started = th, thd, True
+        return OuterCommand(th, thd, rms, out[3].ravel(), out[4].ravel(), float(np.ravel(out[5])[0]),
+                            float(np.ravel(out[6])[0]), np.asarray(out[7]).reshape(4, 3))
+
+
+def vertical_force(J: np.ndarray, unit_vectors_z: np.ndarray, F: np.ndarray) -> float:
+    """(8.49): f_vert = v_z^T F."""
+    return float(np.dot(np.asarray(unit_vectors_z, float), np.asarray(F, float)))
+
+
+# ==============================================================================================
+# Inner loop and the cascade
+# ==============================================================================================
+
+def thesis_inner_schedule(scale: float = 0.75) -> GainSchedule:
+    """Sec 8.5 Sim 2: the proposed Ch 7 gains diag(5, 15, 45, 7) at about 75 %, no scheduling."""
+    return GainSchedule.constant([scale * g for g in (5.0, 15.0, 45.0, 7.0)])
+
+
+class CascadeController:
+    """The 3 ms outer impedance loop over the 0.75 ms inner MIMO force loop of Ch 7.
+
+    :meth:`outer_step` (every ``outer_period``) returns the force command and re-computes the
+    inner gain matrix K(J, R) of (7.65) for the new pose; :meth:`inner_step` (every
+    ``inner_period``) returns the motor currents for the load-cell readings."""
+
+    def __init__(self, outer: ImpedanceController, hardware: ActuatorHardware = ActuatorHardware(),
+                 timing: ControllerTiming | None = None, schedule: GainSchedule | None = None,
+                 M_e0=((0.047, 0, 0), (0, 0.045, 0), (0, 0, 0.04))):
+        self.outer = outer
+        timing = timing or ControllerTiming(T=outer.params.inner_period)
+        if abs(timing.T - outer.params.inner_period) > 1e-12:
+            raise AnkleRehabError(f"CascadeController: inner timing T = {timing.T:g} s differs from "
+                                  f"ImpedanceParams.inner_period = {outer.params.inner_period:g} s")
+        self.inner = MimoForceController(hardware, timing, schedule or thesis_inner_schedule(), M_e0)
+        self.F_c = np.zeros(4)
+        self.last: OuterCommand | None = None
+
+    def outer_step(self, lengths, theta_d, theta_dot_d=(0, 0, 0), tau_d=(0, 0, 0), **gains) -> OuterCommand:
+        cmd = self.outer.step(lengths, theta_d, theta_dot_d, tau_d, **gains)
+        self.inner.set_configuration(cmd.J, cmd.theta)
+        self.F_c = cmd.force
+        self.last = cmd
+        return cmd
+
+    def inner_step(self, F_meas, F_c=None) -> np.ndarray:
+        return self.inner.step(self.F_c if F_c is None else F_c, np.asarray(F_meas, float))
+
+    def reset(self, theta=(0, 0, 0), F_meas=None) -> None:
+        self.outer.reset(theta)
+        self.inner.reset(F_meas)
+        self.F_c = np.zeros(4) if F_meas is None else np.asarray(F_meas, float).copy()
+
+
+# ==============================================================================================
+# Centre-of-rotation estimation (8.57)-(8.63)
+# ==============================================================================================
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rotation_zxy(phi_x: float, phi_y: float, phi_z: float) -> np.ndarray:
+    """Inclinometer convention (8.57): R = Rz(phi_z) Rx(phi_x) Ry(phi_y)."""
+    return _rz(phi_z) @ _rx(phi_x) @ _ry(phi_y)
+
+
+def inclinometer_angles(R: np.ndarray) -> tuple[float, float]:
+    """(phi_x, phi_y) an inclinometer on the platform reports for the orientation R."""
+    R = np.asarray(R, float)
+    return math.asin(max(-1.0, min(1.0, R[2, 1]))), math.atan2(-R[2, 0], R[2, 2])
+
+
+def pivot_yaw_estimate(platform: Platform, lengths, phi_x: float, phi_y: float, rho0=None, *,
+                       tol: float = 1e-12, max_iter: int = 20) -> tuple[float, np.ndarray]:
+    """(8.58)-(8.59): yaw phi_z and the instantaneous pivot t0 (m, base frame) such that the
+    platform points ``t0 + R(phi) (P_i - A)`` reproduce the four measured lengths, with pitch and
+    roll from the inclinometer. Four equations, four unknowns: Gauss-Newton to an exact solution.
+    Returns (phi_z, t0)."""
+    g = platform.geometry
+    lm = np.asarray(lengths, float).ravel()
+    AP = g.platform_vectors
+    rho = np.r_[0.0, g.centre] if rho0 is None else np.asarray(rho0, float).copy()
+    Rxy = _rx(phi_x) @ _ry(phi_y)
+    for _ in range(max_iter):
+        R = _rz(rho[0]) @ Rxy
+        dR = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]) @ R
+        L = rho[1:] + AP @ R.T - g.base_points
+        l = np.linalg.norm(L, axis=1)
+        u = L / l[:, None]
+        Jp = np.column_stack([np.einsum("ij,ij->i", u, AP @ dR.T), u])
+        step = np.linalg.lstsq(Jp, lm - l, rcond=None)[0]
+        rho += step
+        if np.max(np.abs(step)) < tol:
+            break
+    else:
+        raise SolverError(f"pivot/yaw estimate did not converge in {max_iter} iterations "
+                          f"(lengths {np.round(lm, 5).tolist()} m, pitch {phi_x:.3f}, roll {phi_y:.3f} rad)")
+    return float(rho[0]), rho[1:].copy()
+
+
+class CentreOfRotationRLS:
+    """(8.60) ``t0,k = R_k Delta_t0 + t0*`` by recursive least squares over theta = [Delta_t0; t0*]
+    (forgetting factor 1, P0 = 1e3 I, spec §8.6). :attr:`excitation` = cond of the information
+    matrix sum(phi^T phi): Delta_t0 and t0* are identifiable only once R has varied enough."""
+
+    def __init__(self, t0_guess, forgetting: float = 1.0, p0: float = 1e3):
+        self.forgetting = require_finite("forgetting", forgetting, low=0.5, high=1.0)
+        self.theta = np.r_[np.zeros(3), np.asarray(t0_guess, float).reshape(3)]
+        self.P = float(require_finite("p0", p0, low=1e-9)) * np.eye(6)
+        self.info = np.zeros((6, 6))
+        self.n = 0
+
+    def update(self, R, t0) -> np.ndarray:
+        phi = np.hstack([np.asarray(R, float), np.eye(3)])                # 3 x 6
+        y = np.asarray(t0, float).reshape(3)
+        S = self.forgetting * np.eye(3) + phi @ self.P @ phi.T
+        G = self.P @ phi.T @ np.linalg.inv(S)
+        self.theta = self.theta + G @ (y - phi @ self.theta)
+        self.P = (self.P - G @ phi @ self.P) / self.forgetting
+        self.info += phi.T @ phi
+        self.n += 1
+        return self.theta
+
+    @property
+    def offset(self) -> np.ndarray:
+        """Delta_t0: from the true to the assumed centre, in platform coordinates."""
+        return self.theta[:3].copy()
+
+    @property
+    def centre(self) -> np.ndarray:
+        """t0*: the fixed centre of rotation in the base frame."""
+        return self.theta[3:].copy()
+
+    @property
+    def excitation(self) -> float:
+        s = np.linalg.svd(self.info, compute_uv=False)
+        return float(s[0] / s[-1]) if s[-1] > 1e-12 * max(s[0], 1e-300) else math.inf
+
+
+def thesis_trajectory(t):
+    """(8.64): theta_d(t) and theta_dot_d(t) (rad, rad/s) for scalar or array t (s)."""
+    t = np.asarray(t, dtype=float)
+    amp = np.array([math.pi / 6, math.pi / 9, -math.pi / 12])
+    w = math.pi / 6
+    s, c = np.sin(w * t), np.cos(w * t)
+    return np.multiply.outer(s, amp), np.multiply.outer(w * c, amp)
+
+
+__all__ = ["ImpedanceParams", "ImpedanceController", "OuterCommand", "CascadeController", "thesis_inner_schedule",
+           "pivot_yaw_estimate", "CentreOfRotationRLS", "rotation_zxy", "inclinometer_angles", "thesis_trajectory",
+           "vertical_force", "rotation_xyz", "decoupled_basis", "THESIS_STIFFNESS", "THESIS_DAMPING",
+           "THESIS_VERTICAL_FORCE", "OUTER_PERIOD_S", "INNER_PERIOD_S"]
