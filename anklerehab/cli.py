@@ -13,7 +13,10 @@ from anklerehab.errors import AnkleRehabError
 
 # Packages whose ``cli.register(main)`` adds commands; missing modules are skipped so that a
 # partial checkout still runs.
-COMMAND_MODULES = ("geometry.cli", "biomech.cli", "optimize.cli", "robot_interface.cli", "anklerehab.mainjob")
+COMMAND_MODULES = (
+    "geometry.cli", "biomech.cli", "optimize.cli", "optimize.cli_sensitivity", "robot_interface.cli",
+    "robot_interface.cli_simulate", "robot_interface.cli_execute", "anklerehab.mainjob",
+)
 
 
 def emit_json(data) -> None:

@@ -79,10 +79,12 @@ def run_main_job(out: Path, echo=click.echo) -> dict:
     echo("  (thesis: |M| = 1.7 N m at (+30, +20), 34 N m at (-30, -20))")
     summary["wrenches"] = wrenches
 
-    echo("\npassive moment ramps (thesis 6.1.1):")
+    echo("\npassive moment ramps (thesis 6.1.1, the tissue's own curve: gravity off):")
     summary["passive"] = {}
+    weightless = build_default_model(gravity_G=(0.0, 0.0, 0.0))
     for direction in ("flexion", "inversion"):
-        result = write_passive_outputs(model, passive_ramp(model, direction), out / "passive" / direction)
+        result = write_passive_outputs(weightless, passive_ramp(weightless, direction, rate=2.0),
+                                       out / "passive" / direction)
         summary["passive"][direction] = result
         angles = {k: (None if v is None else round(v, 1)) for k, v in result["angle_deg_at_moment"].items()}
         echo(f"  {direction:9s}: angle (deg) at moment (N m) {angles}")

@@ -13,10 +13,10 @@ from anklerehab.errors import AnkleRehabError, require_finite
 from anklerehab.io import save_figure_atomic, write_text_atomic
 
 
-def _model(side: str = "right"):
+def _model(side: str = "right", gravity: bool = True):
     from biomech.model import build_default_model
 
-    return build_default_model(side)
+    return build_default_model(side) if gravity else build_default_model(side, gravity_G=(0.0, 0.0, 0.0))
 
 
 def pose_from_degrees(model, ankle_deg: float, subtalar_deg: float) -> np.ndarray:
@@ -234,13 +234,15 @@ def register(group: click.Group) -> None:
     @click.option("--peak", "peak_moment", type=float, default=30.0, show_default=True, help="Peak ramp moment [N m].")
     @click.option("--rate", type=float, default=1.0, show_default=True, help="Ramp rate [N m/s].")
     @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+    @click.option("--gravity/--no-gravity", default=False, show_default=True,
+                  help="Include the foot's weight (off: the tissue's own moment-angle curve, as in Fig 6.1).")
     @side_option
     @click.option("--json", "as_json", is_flag=True)
-    def passive(direction, peak_moment, rate, out, side, as_json):
+    def passive(direction, peak_moment, rate, out, gravity, side, as_json):
         """Slow moment-ramp virtual experiment (thesis 6.1.1), integrated in time."""
         from biomech.simulate import passive_ramp
 
-        model = _model(side)
+        model = _model(side, gravity)
         summary = write_passive_outputs(model, passive_ramp(model, direction, peak_moment, rate), out)
         if as_json:
             emit_json(summary)

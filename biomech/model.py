@@ -1,4 +1,5 @@
 """The ankle-foot model (thesis Ch 5): a fixed shank, a massless talus and a rigid foot joined by the
+
 ankle (talocrural) and subtalar revolute joints, loaded by ligaments, muscle-tendon units, gravity
 and an external wrench at the interaction point on the sole.
 
@@ -324,15 +325,20 @@ def _path_lengths(axes, paths, q, endpoints=None):
     return (ca.vertcat(*lengths) if lengths else ca.SX(0, 1)), all_points
 
 
-def _longest_lengths(axes, paths, natural_range, n_grid: int = 41) -> np.ndarray:
-    """Each path's longest length over the natural range box (grid search)."""
+def _longest_lengths(axes, paths, natural_range, n_grid: int = 81) -> np.ndarray:
+    """Each path's longest length over the natural range: the region bounded by the ellipse arcs
+    through the four single-joint limits (combined extremes such as full plantarflexion with full
+    eversion are not part of a natural range of motion)."""
     if not paths:
         return np.zeros(0)
     q = ca.SX.sym("q", 2)
     f = ca.Function("L", [q], [_path_lengths(axes, paths, q)[0]])
     (a0, a1), (s0, s1) = natural_range
     A, S = np.meshgrid(np.linspace(a0, a1, n_grid), np.linspace(s0, s1, n_grid))
-    L = np.asarray(f.map(A.size)(np.vstack([A.ravel(), S.ravel()])))
+    scale_a = np.where(A >= 0, a1, -a0)
+    scale_s = np.where(S >= 0, s1, -s0)
+    inside = (A / scale_a) ** 2 + (S / scale_s) ** 2 <= 1.0 + 1e-12
+    L = np.asarray(f.map(int(inside.sum()))(np.vstack([A[inside], S[inside]])))
     return L.max(axis=1)
 
 

@@ -16,7 +16,7 @@ steady_state_tension:
 # thesis evaluates its model up to these angles (Ch 6 trajectory to 40/25 deg, Ch 7 stiffness grid
 # +-40 deg x +-30 deg); outside it the straight-line element paths are not trusted.
 range_deg:
-  ankle: {value: [-40.0, 45.0], source: "thesis Ch 7 stiffness grid (theta_a +-40 deg) and Sec. 6.3 (40 deg end point); +5 deg margin in plantarflexion assumed"}
+  ankle: {value: [-40.0, 50.0], source: "thesis Ch 7 stiffness grid (theta_a +-40 deg) and Sec. 6.3 (40 deg end point); +10 deg margin in plantarflexion assumed for the passive ramp"}
   subtalar: {value: [-30.0, 30.0], source: "thesis Ch 7 stiffness grid (theta_s +-30 deg)"}
 
 # Interaction point x_E on the sole, fixed in the foot (thesis Sec. 5.4 gives no location).
@@ -42,10 +42,12 @@ ligament_relaxation_reference_strain:
 # ligament slack exactly at neutral would carry thousands of newtons at the end of the range.
 ligament_rest_length:
   rule: range_end
-  end_range_strain: 0.06
-  natural_range_deg: {ankle: [-30.0, 40.0], subtalar: [-20.0, 20.0]}
+  end_range_strain: 0.10
+  natural_range_deg: {ankle: [-25.0, 41.0], subtalar: [-10.0, 20.0]}
   source: "assumed: each ligament is taut only near the end of the natural range: l0 = L_max / (1 + 0.06),
-    L_max = its longest length over the natural range (ankle -30..40 deg: Table 3.1 DF 24.7 / PF 40.9 deg
-    means, rounded to myo-sim's ankle_angle_r range; subtalar +-20 deg: myo-sim/gait2392 subtalar range).
+    L_max = its longest length over the natural range, the region inside the ellipse arcs through the four
+    single-joint limits: ankle DF 25 / PF 41 deg (thesis Table 3.1 means 24.7 / 40.9 deg, Siegler et al.);
+    subtalar eversion 10 / inversion 20 deg (the classic 2:1 inversion:eversion subtalar range, AAOS joint
+    motion values as in Norkin & White, Measurement of Joint Motion).
     rule 'neutral_prestrain' uses each ligament's 'prestrain' from attachments.yaml instead; a ligament's
     'rest_length_m' overrides both."
