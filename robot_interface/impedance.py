@@ -44,6 +44,9 @@ THESIS_STIFFNESS = 10.0
 THESIS_DAMPING = 2.0
 THESIS_VERTICAL_FORCE = -150.0
 OUTER_PERIOD_S = 0.003
+#: "exact": G of (8.42) from the rigid-body model; "thesis": (8.45) mapped by -E^T (the distal link
+#: masses as points fixed on the links, an approximation); "thesis_literal": (8.45) as printed.
+GRAVITY_MODELS = ("exact", "thesis", "thesis_literal")
 INNER_PERIOD_S = 0.00075
 
 
@@ -74,6 +77,7 @@ class ImpedanceParams:
     velocity_cutoff_hz: float = 15.0
     fk_iterations: int = 2
     gravity_compensation: bool = True
+    gravity_model: str = "exact"
 
     def __post_init__(self):
         object.__setattr__(self, "stiffness", _mat3("ImpedanceParams.stiffness (N m/rad)", self.stiffness))
@@ -86,6 +90,8 @@ class ImpedanceParams:
             raise AnkleRehabError(f"ImpedanceParams: outer_period {self.outer_period:g} s must be a whole number of "
                                   f"inner periods ({self.inner_period:g} s), got {n:g}")
         require_finite("ImpedanceParams.velocity_cutoff_hz", self.velocity_cutoff_hz, low=0.1, high=1e4, unit=" Hz")
+        if self.gravity_model not in GRAVITY_MODELS:
+            raise AnkleRehabError(f"ImpedanceParams.gravity_model = {self.gravity_model!r}: allowed {GRAVITY_MODELS}")
         if not (isinstance(self.fk_iterations, int) and 1 <= self.fk_iterations <= 10):
             raise AnkleRehabError(f"ImpedanceParams.fk_iterations = {self.fk_iterations!r}: allowed 1..10")
 
@@ -149,7 +155,9 @@ class ImpedanceController:
         thd = alpha * thd_prev + (1 - alpha) * (th - th_prev) / T
         tau = tau_d + ca.mtimes(B, thd_d - thd) + ca.mtimes(K, th_d - th)
         if p.gravity_compensation:
-            tau = tau + self.dynamics.f_gravity_term(th)
+            f_g = {"exact": self.dynamics.f_gravity, "thesis": self.dynamics.f_gravity_term,
+                   "thesis_literal": self.dynamics.f_gravity_moment}[p.gravity_model]
+            tau = tau + f_g(th)
         F_min = ca.mtimes(JpT, tau)
         lam = (fv - ca.dot(vz, F_min)) / ca.dot(vz, v0)        # (8.51); v_z^T v0 ~ 1.9 in the workspace
         F = F_min + lam * v0
