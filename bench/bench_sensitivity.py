@@ -35,9 +35,10 @@ def _loop_baseline(model, problem, poses, samples):
     return wrench, grad
 
 
-def main(n_samples: int = 2000, seed: int = 0) -> dict:
+def main(n_samples: int = 2000, seed: int = 0, repeats: int = 3) -> dict:
     from biomech.model import build_default_model
     from optimize import sensitivity as sens
+    from optimize import sensitivity_sweep as sweep
 
     t0 = time.perf_counter()
     model = build_default_model()
@@ -49,14 +50,17 @@ def main(n_samples: int = 2000, seed: int = 0) -> dict:
     t_setup = time.perf_counter() - t0
     poses = sens.poses_from_degrees(sens.THESIS_POSES_DEG)
 
-    t0 = time.perf_counter()
-    mc = sens.monte_carlo(problem, poses, n_samples, 0.05, seed)
-    grad = sens.gradient_matrix(problem, poses)
-    t_ours = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    w_loop, g_fd = _loop_baseline(model, problem, poses, mc.samples)
-    t_loop = time.perf_counter() - t0
+    # Best of `repeats` for both (the machine is shared; the minimum is the least disturbed run).
+    t_ours = t_loop = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        mc = sens.monte_carlo(problem, poses, n_samples, 0.05, seed)
+        grad = sens.gradient_matrix(problem, poses)
+        t_ours = min(t_ours, time.perf_counter() - t0)
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        w_loop, g_fd = _loop_baseline(model, problem, poses, mc.samples)
+        t_loop = min(t_loop, time.perf_counter() - t0)
 
     wi = problem.wrench_indices()
     mc_diff = float(np.max(np.abs(mc.outputs[:, :, wi] - w_loop)))
@@ -66,9 +70,9 @@ def main(n_samples: int = 2000, seed: int = 0) -> dict:
     fd_diff = float(np.max(np.abs(rel - g_fd)[finite] / scale[finite])) if finite.any() else float("nan")
     ours_total = t_setup + t_ours
     print(f"model: {len(problem.param_names)} static parameters, build {t_model:.2f} s (shared, not counted)")
-    print(f"ours : setup {t_setup:.3f} s + {n_samples} samples x {len(poses)} poses + gradient matrix "
-          f"{t_ours:.3f} s = {ours_total:.3f} s (target < 2 s)")
-    print(f"loop : per-sample f_static calls + central differences {t_loop:.3f} s")
+    print(f"ours : setup {t_setup:.3f} s (once) + {n_samples} samples x {len(poses)} poses + gradient matrix "
+          f"{t_ours:.3f} s (best of {repeats}, {sweep.local_threads()} threads) = {ours_total:.3f} s (target < 2 s)")
+    print(f"loop : per-sample f_static calls + central differences {t_loop:.3f} s (best of {repeats})")
     print(f"ratio: loop / ours = {t_loop / ours_total:.1f}x (excluding setup: {t_loop / t_ours:.1f}x)")
     print(f"agreement: max |wrench difference| {mc_diff:.2e}; exact vs +-1 % central-difference gradients, "
           f"max relative difference {fd_diff:.2e} (the FD truncation error of the exponential laws)")

@@ -37,31 +37,42 @@ MANIFEST_NAME = "manifest.json"
 
 # Per-process cache of deserialised functions, keyed by their hash (workers deserialise once).
 _FUNCTIONS: dict[str, ca.Function] = {}
-_MAPPED: dict[tuple[str, int], ca.Function] = {}
+_MAPPED: dict[tuple[str, int, int], ca.Function] = {}
+
+
+UNSERIALISABLE = "unserialisable-"
 
 
 def function_key(function: ca.Function) -> str:
-    """Content hash of a CasADi function (its serialised form; for functions CasADi cannot
-    serialise, such as Python callbacks, its printed signature, which only runs locally anyway)."""
+    """Content hash of a CasADi function (its serialised form). Functions CasADi cannot serialise
+    (Python callbacks) get a key from their signature and the ``UNSERIALISABLE`` prefix: they run
+    in this process only, single-threaded."""
     try:
-        text = function.serialize()
+        return hashlib.sha256(function.serialize().encode()).hexdigest()[:16]
     except RuntimeError:
-        text = f"unserialisable:{function}"
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return UNSERIALISABLE + hashlib.sha256(str(function).encode()).hexdigest()[:16]
 
 
-def _mapped(key: str, function: ca.Function, n: int) -> ca.Function:
-    mapped = _MAPPED.get((key, n))
+def local_threads() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _mapped(key: str, function: ca.Function, n: int, threads: int) -> ca.Function:
+    # Threads only for pure CasADi functions (a Python callback would need the GIL in each thread).
+    threads = 1 if key.startswith(UNSERIALISABLE) else max(1, min(threads, n))
+    mapped = _MAPPED.get((key, n, threads))
     if mapped is None:
-        mapped = function.map(n)
-        _MAPPED[(key, n)] = mapped
+        mapped = function.map(n, "thread", threads) if threads > 1 else function.map(n)
+        _MAPPED[(key, n, threads)] = mapped
     return mapped
 
 
-def eval_chunk(function: ca.Function, key: str, q: np.ndarray, samples: np.ndarray) -> np.ndarray:
-    """Evaluate ``function`` at pose ``q`` for each row of ``samples``; returns (n, m)."""
+def eval_chunk(function: ca.Function, key: str, q: np.ndarray, samples: np.ndarray, threads: int = 1) -> np.ndarray:
+    """Evaluate ``function`` at pose ``q`` for each row of ``samples`` (columns of a CasADi map,
+    each evaluated on its own, so the split into threads or chunks leaves the numbers unchanged);
+    returns (n, m)."""
     n = samples.shape[0]
-    out = _mapped(key, function, n)(np.tile(np.asarray(q, float).reshape(2, 1), (1, n)), samples.T)
+    out = _mapped(key, function, n, threads)(np.tile(np.asarray(q, float).reshape(2, 1), (1, n)), samples.T)
     return np.asarray(out, dtype=float).T.reshape(n, -1)
 
 
@@ -243,6 +254,7 @@ def evaluate(
             on_chunk(task_id)
 
     n_workers = _auto_workers(workers, P * N) if scheduler is None else 0
+    threads = local_threads()
     backend = "dask" if scheduler is not None else ("process-pool" if n_workers > 1 and len(todo) > 1 else "local")
     with tqdm(total=len(tasks), initial=loaded, desc=description, disable=not progress, file=sys.stderr,
               leave=False) as bar:
@@ -251,7 +263,7 @@ def evaluate(
         elif backend == "local":
             for task in todo:
                 _, i, a, b = task
-                finish(task, eval_chunk(function, key, poses[i], samples[a:b]))
+                finish(task, eval_chunk(function, key, poses[i], samples[a:b], threads))
         elif backend == "process-pool":
             blob = pickle.dumps(function)
             ctx = multiprocessing.get_context("spawn")  # fork is unsafe with the threads tqdm/dask may hold

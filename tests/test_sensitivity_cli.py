@@ -86,3 +86,15 @@ def test_unreachable_scheduler_exits_2(run, tmp_path):
         port = s.getsockname()[1]
     code, out, err = run("--samples", "10", "--scheduler", f"tcp://127.0.0.1:{port}", "--connect-timeout", "1", "--out", str(tmp_path))
     assert code == 2 and "cannot connect within 1 s" in err and f"127.0.0.1:{port}" in err
+
+
+def test_scheduler_local_gives_the_same_json_as_local(run, tmp_path):
+    code, out_local, err = run("--samples", "120", "--seed", "9", "--no-plots", "--out", str(tmp_path / "a"), "--json")
+    assert code == 0, err
+    code, out_dask, err = run("--samples", "120", "--seed", "9", "--no-plots", "--scheduler", "local",
+                              "--chunk-size", "50", "--out", str(tmp_path / "b"), "--json")
+    assert code == 0, err
+    a, b = json.loads(out_local), json.loads(out_dask)
+    assert b["sweep"]["backend"] == "dask" and a["sweep"]["backend"] == "local"
+    assert a["poses"] == b["poses"]
+    assert (tmp_path / "a" / "wrench_samples_pose1.csv").read_text() == (tmp_path / "b" / "wrench_samples_pose1.csv").read_text()
