@@ -60,14 +60,20 @@ class SplineSettings:
     quadrature: str = "gauss"
     n_quadrature: int = 100  # uniform_length: segments of uniform path length (spec: ~100)
     n_sub: int = 16  # uniform_length: fine arc-length grid per key segment (γ and its inversion)
-    gauss_sub: int = 6  # gauss: pieces per key segment
-    gauss_nodes: int = 4  # gauss: nodes per piece
-    ipopt_tol: float = 1e-8
+    gauss_sub: int = 2  # gauss: pieces per key segment
+    gauss_nodes: int = 3  # gauss: nodes per piece (24 nodes in all: the costs agree with the
+    # 100-segment thesis rule to ~0.1-1 %, and every node costs a full model statics evaluation)
+    ipopt_tol: float = 1e-6
     max_iter: int = 300
+    # "limited-memory": exact gradients with a quasi-Newton Hessian; with the full model it is ~7x
+    # faster than "exact" (the exact Hessian of the statics costs ~40 gradients) for the same optimum
+    hessian: str = "limited-memory"
 
     def __post_init__(self):
         if not isinstance(self.n_segments, int) or self.n_segments < 2:
             raise AnkleRehabError(f"segments = {self.n_segments!r}: need an integer >= 2 (the thesis uses 4)")
+        if self.hessian not in ("exact", "limited-memory"):
+            raise AnkleRehabError(f"hessian = {self.hessian!r}: allowed 'exact', 'limited-memory'")
         if self.quadrature not in ("gauss", "uniform_length"):
             raise AnkleRehabError(f"quadrature = {self.quadrature!r}: allowed 'gauss', 'uniform_length'")
         if self.n_quadrature < 4:
@@ -151,15 +157,27 @@ def static_cost_terms(model, Q, p):
     return ca.vertcat(t_lig**2, f_mus**2, ca.sum1(M_a**2), ca.sum1(M_s**2))
 
 
-def path_cost(model, P, w, p, s: SplineSettings):
+def integrand_function(model) -> ca.Function:
+    """(q, w, p) -> [t; μ]ᵀ W [t; μ] at one pose, one SX function around the model's ``f_static``
+    (inlined), so the NLP maps one small scalar function instead of the six-output statics."""
+    q = ca.SX.sym("q", 2)
+    w = ca.SX.sym("w", len(element_names(model)))
+    p = ca.SX.sym("p", len(model.p_nominal))
+    t_lig, f_mus, _, _, M_a, M_s = model.f_static(q, p)
+    terms = ca.vertcat(t_lig**2, f_mus**2, ca.sumsqr(M_a), ca.sumsqr(M_s))
+    return ca.Function("path_cost_integrand", [q, w, p], [ca.dot(w, terms)], ["q", "w", "p"], ["c"])
+
+
+def path_cost(model, P, w, p, s, f_point=None):
     """(C, quadrature points n x 2, instantaneous cost 1 x n, quadrature weights) of (6.22)."""
     if s.quadrature == "uniform_length":
         pts, dgam = spline.uniform_length_points(P, s.n_quadrature, s.n_sub)
         weights = dgam
     else:
         pts, weights = spline.gauss_points(P, s.gauss_sub, s.gauss_nodes)
-    terms = static_cost_terms(model, pts.T, p)
-    integrand = ca.mtimes(w.T, terms)  # 1 x n: instantaneous cost [t; μ]ᵀ W [t; μ]
+    f_point = integrand_function(model) if f_point is None else f_point
+    n = pts.shape[0]
+    integrand = f_point.map(n)(pts.T, ca.repmat(w, 1, n), ca.repmat(p, 1, n))  # 1 x n
     cost = ca.mtimes(integrand, weights) if s.quadrature == "gauss" else ca.sum2(integrand) * weights
     return cost, pts, integrand, weights
 
@@ -168,7 +186,7 @@ class SplinePathProblem:
     """The key-point NLP, built once for a model and settings; ``solve`` takes start, end, weights
     and the model parameters as NLP parameters."""
 
-    def __init__(self, model, settings: SplineSettings = SplineSettings(), expand: bool = True):
+    def __init__(self, model, settings: SplineSettings = SplineSettings(), expand: bool = False):
         self.model = model
         self.settings = s = settings
         self.names = element_names(model)
@@ -183,10 +201,11 @@ class SplinePathProblem:
         w = ca.MX.sym("w", self.n_w)
         p = ca.MX.sym("p", self.n_p)
         P = self._keypoints(z, start, end_nom)
-        cost, mid, integrand, dgam = path_cost(model, P, w, p, s)
+        self.f_point = integrand_function(model)
+        cost, mid, integrand, dgam = path_cost(model, P, w, p, s, self.f_point)
         # the thesis's rule is always available for reporting, whichever quadrature is optimised
         cost_u, mid_u, integrand_u, dgam_u = path_cost(model, P, w, p, SplineSettings(
-            n_segments=N, quadrature="uniform_length", n_quadrature=s.n_quadrature, n_sub=s.n_sub))
+            n_segments=N, quadrature="uniform_length", n_quadrature=s.n_quadrature, n_sub=s.n_sub), self.f_point)
 
         g, self.lbg, self.ubg = [], [], []
         dist2 = [ca.sumsqr(P[N, :] - P[j, :]) for j in range(N + 1)]
@@ -214,8 +233,12 @@ class SplinePathProblem:
         self.f_keypoints = ca.Function("keypoints", [z, par], [P])
         self.f_cost_uniform = ca.Function("spline_cost_uniform_length", [z, par], [cost_u])
         self.f_profile = ca.Function("cost_profile", [z, par], [mid_u, integrand_u, dgam_u])
-        opts = {"expand": expand, "print_time": False,
-                "ipopt": {"print_level": 0, "sb": "yes", "tol": s.ipopt_tol, "max_iter": s.max_iter}}
+        # expand=False keeps one compiled SX integrand mapped over the quadrature nodes: expanding
+        # copies the whole model statics at every node (minutes to build with the full model)
+        ipopt = {"print_level": 0, "sb": "yes", "tol": s.ipopt_tol, "max_iter": s.max_iter}
+        if s.hessian == "limited-memory":
+            ipopt["hessian_approximation"] = "limited-memory"
+        opts = {"expand": expand, "print_time": False, "ipopt": ipopt}
         self.solver = ca.nlpsol("spline_path", "ipopt", {"x": z, "p": par, "f": cost, "g": g}, opts)
 
     # -- layout of the decision vector ----------------------------------------------------------
@@ -318,17 +341,19 @@ def min_jerk_duration(length_rad: float, peak_speed_rad_s: float = DEFAULT_PEAK_
     return 1.875 * length_rad / peak_speed_rad_s
 
 
-def timed_path(keypoints, duration_s: float, period_s: float, n_sub: int = 256):
+def timed_path(keypoints, duration_s: float, period_s: float, n_grid: int = 20001):
     """Samples (t, q, q̇, t at each key point) of the key-point path traversed with a
     minimum-jerk time law in path length, rest to rest, every ``period_s`` seconds (the duration is
     rounded up to whole periods)."""
+    from scipy.integrate import cumulative_trapezoid
+
     if not duration_s > 0:
         raise AnkleRehabError(f"duration = {duration_s!r} s: must be positive")
     sp = spline.KeypointSpline(keypoints)
-    gam, _ = spline.arc_length_grid(sp.keypoints, n_sub)
-    gam = np.asarray(gam, float).ravel()
-    _, _, lam_grid = spline.sample(sp.keypoints, n_sub)
-    lam_grid = np.asarray(lam_grid, float).ravel()
+    # dense λ grid containing the breakpoints, so γ(λ) is integrated segment by segment
+    lam_grid = np.unique(np.concatenate([np.linspace(0, 1, n_grid), sp.lam]))
+    speed = np.linalg.norm(sp.derivative(lam_grid), axis=1)
+    gam = cumulative_trapezoid(speed, lam_grid, initial=0.0)
     n = max(int(math.ceil(duration_s / period_s - 1e-9)), 1)
     T = n * period_s
     t = np.arange(n + 1) * period_s
@@ -341,9 +366,7 @@ def timed_path(keypoints, duration_s: float, period_s: float, n_sub: int = 256):
     qd = d / np.linalg.norm(d, axis=1, keepdims=True) * gd[:, None]
     # times at which the key points are passed: invert the time law at their path lengths
     g_key = np.interp(sp.lam, lam_grid, gam)
-    t_fine = np.linspace(0, T, 4001)
-    tf = t_fine / T
-    g_fine = gam[-1] * (10 * tf**3 - 15 * tf**4 + 6 * tf**5)
-    t_key = np.interp(g_key, g_fine, t_fine)
+    tf = np.linspace(0, 1, 4001)
+    t_key = np.interp(g_key, gam[-1] * (10 * tf**3 - 15 * tf**4 + 6 * tf**5), tf * T)
     t_key[0], t_key[-1] = 0.0, T
     return t, q, qd, t_key
