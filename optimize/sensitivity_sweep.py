@@ -47,10 +47,14 @@ def function_key(function: ca.Function) -> str:
     """Content hash of a CasADi function (its serialised form). Functions CasADi cannot serialise
     (Python callbacks) get a key from their signature and the ``UNSERIALISABLE`` prefix: they run
     in this process only, single-threaded."""
-    try:
-        return hashlib.sha256(function.serialize().encode()).hexdigest()[:16]
-    except RuntimeError:
-        return UNSERIALISABLE + hashlib.sha256(str(function).encode()).hexdigest()[:16]
+    # CasADi serialises a callback node but cannot read it back, so look for callbacks explicitly.
+    has_callback = any(f.class_name() == "CallbackInternal" for f in [function, *function.find_functions()])
+    if not has_callback:
+        try:
+            return hashlib.sha256(function.serialize().encode()).hexdigest()[:16]
+        except RuntimeError:
+            pass
+    return UNSERIALISABLE + hashlib.sha256(str(function).encode()).hexdigest()[:16]
 
 
 def local_threads() -> int:
@@ -256,11 +260,12 @@ def evaluate(
     n_workers = _auto_workers(workers, P * N) if scheduler is None else 0
     threads = local_threads()
     backend = "dask" if scheduler is not None else ("process-pool" if n_workers > 1 and len(todo) > 1 else "local")
+    if backend != "local" and key.startswith(UNSERIALISABLE):
+        raise AnkleRehabError(f"function {function.name()}: holds a Python callback, which cannot be sent to "
+                              f"other processes ({backend}); run it locally (no scheduler, workers=1)")
     with tqdm(total=len(tasks), initial=loaded, desc=description, disable=not progress, file=sys.stderr,
               leave=False) as bar:
-        if not todo:
-            pass
-        elif backend == "local":
+        if backend == "local":
             for task in todo:
                 _, i, a, b = task
                 finish(task, eval_chunk(function, key, poses[i], samples[a:b], threads))

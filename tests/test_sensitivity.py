@@ -176,3 +176,5 @@ def test_opaque_functions_work_too():
     np.testing.assert_allclose(mc.outputs[0, :, 0], np.exp(mc.samples[:, 0]) * mc.samples[:, 1], rtol=1e-12)
     g = sens.gradient_matrix(pr, [[0.1, 0.0]])
     np.testing.assert_allclose(g.relative[0, 0], [0.5, 1.0], rtol=1e-5)  # d ln(e^a b)/d ln a = a
+    with pytest.raises(AnkleRehabError, match="Python callback, which cannot be sent to other processes"):
+        sens.monte_carlo(pr, [[0.1, 0.0]], n_samples=20, workers=2, chunk_size=7)
