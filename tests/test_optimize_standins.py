@@ -42,6 +42,20 @@ def bowl_model(centre=(0.35, 0.1), ligaments=("ATaFL", "CFL", "LTaCL", "PTaFL"))
     )
 
 
+def dynamic_bowl_model(centre=(0.35, 0.1), inertia=0.05, stiffness=5.0, damping=1.0):
+    """bowl_model plus a 2-DOF passive dynamics with the f_rhs signature (x = [q, q̇], no internal
+    states): I q̈ = -K q - B q̇ + (M_x, M_y) of the external wrench."""
+    m = bowl_model(centre)
+    x = ca.SX.sym("x", 4)
+    act = ca.SX.sym("act", 0)
+    w = ca.SX.sym("w", 6)
+    p = ca.SX.sym("p", 2)
+    qdd = (-stiffness * x[0:2] - damping * x[2:4] + w[3:5]) / inertia
+    m.f_rhs = ca.Function("rhs", [x, act, w, p], [ca.vertcat(x[2:4], qdd)])
+    m.n_states = 4
+    return m
+
+
 # spec ch3 §3.2 reconstruction (robot frame, metres)
 B = np.array([[0.141421, -0.141421, 0], [-0.141421, -0.141421, 0], [0.127279, 0.127279, 0], [-0.127279, 0.127279, 0]])
 P = np.array([[0.069282, -0.04, 0.40], [-0.069282, -0.04, 0.40], [0.077942, 0.045, 0.40], [-0.077942, 0.045, 0.40]])

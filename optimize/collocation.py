@@ -1,0 +1,478 @@
+"""Time-parameterised exercises by direct collocation (CasADi Opti + Ipopt).
+
+States: the core model's full state x = [q, q̇, δ2 (per ligament), l_ce (per muscle)] with its
+dynamics ``f_rhs`` (passive muscles, activation 0). Controls: the four actuator forces F of the
+platform; the robot applies the moment m = J_ωᵀ(Θ) F to the foot (a pure moment, w_ext = [0; m];
+the platform rotates about the ankle centre, which carries the net force), Θ the foot's XYZ Euler
+angles. So the platform's moment capacity is the bound |F_i| ≤ F_max and its workspace the stroke
+limits on the actuator lengths l(Θ), both from ``robot_interface.platform`` (symbolic).
+
+Transcriptions: trapezoidal and Hermite-Simpson (separated form, midpoint states and controls).
+
+Cost: ∫ [t; μ]ᵀ W [t; μ] dt (the integrand of (6.20), steady-state tensions and reaction-moment
+magnitudes from ``f_static``, integrated in time), + w_jerk ∫ |q⃛|² dt + w_force ∫ |F|² dt
+(+ w_time T with a free final time).
+
+Constraints: the anatomical range, |q̇| ≤ v_max, |q̈| ≤ a_max, |q⃛| ≤ j_max (q̈ from the dynamics at
+the nodes, q⃛ by differences), per-ligament static tension ≤ limit, stroke and force limits;
+boundary conditions per exercise type (point-to-point and waypoints rest to rest, cyclic periodic,
+holds at end range).
+
+Targets, limits, weights and the model parameters are ``opti.parameter``s: the NLP is built once
+and re-solved warm. ``sensitivity`` gives d q*(t)/d p for selected model parameters by the implicit
+function theorem through the solver (casadi.jacobian of the solver's output).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from anklerehab.errors import AnkleRehabError, ModelRangeError
+from optimize.spline_problem import SUCCESS_STATUSES, element_names, weight_vector
+
+SCHEMES = ("trapezoidal", "hermite-simpson")
+NO_LIMIT = 1e6  # stands for "unlimited" inside parameters (Ipopt needs finite constraint values)
+
+
+# --- exercises -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Exercise:
+    """An exercise's structure: waypoints (fraction of the duration in [0, 1], (θa, θs) rad), whether
+    it is cyclic (periodic q, q̇) and whether it ends with a hold (the last ``hold_fraction`` of
+    the duration at the last waypoint)."""
+
+    kind: str
+    waypoints: tuple[tuple[float, tuple[float, float]], ...]
+    duration_s: float
+    cyclic: bool = False
+    hold_fraction: float = 0.0
+
+    def __post_init__(self):
+        if not self.duration_s > 0:
+            raise AnkleRehabError(f"duration = {self.duration_s!r} s: must be positive")
+        fr = [w[0] for w in self.waypoints]
+        if len(fr) < 2 or fr[0] != 0.0 or fr[-1] != 1.0 or np.any(np.diff(fr) <= 0):
+            raise AnkleRehabError(f"exercise waypoints: fractions must rise strictly from 0 to 1, got {fr}")
+        if not 0 <= self.hold_fraction < 1:
+            raise AnkleRehabError(f"hold_fraction = {self.hold_fraction}: allowed [0, 1)")
+
+    @property
+    def points(self) -> np.ndarray:
+        return np.array([w[1] for w in self.waypoints], float)
+
+    def with_points(self, points) -> "Exercise":
+        pts = np.asarray(points, float).reshape(len(self.waypoints), 2)
+        return Exercise(self.kind, tuple((f, tuple(p)) for (f, _), p in zip(self.waypoints, pts)),
+                        self.duration_s, self.cyclic, self.hold_fraction)
+
+
+def point_to_point(start, target, duration_s: float) -> Exercise:
+    return Exercise("point_to_point", ((0.0, tuple(start)), (1.0, tuple(target))), duration_s)
+
+
+def through_waypoints(points: Sequence, duration_s: float, fractions: Sequence[float] | None = None) -> Exercise:
+    pts = np.asarray(points, float).reshape(-1, 2)
+    fr = np.linspace(0, 1, len(pts)) if fractions is None else np.asarray(fractions, float)
+    return Exercise("waypoints", tuple((float(f), tuple(p)) for f, p in zip(fr, pts)), duration_s)
+
+
+def cyclic(kind: str, amplitude_rad, duration_s: float, centre=(0.0, 0.0), n_points: int = 8) -> Exercise:
+    """One cycle about ``centre``: 'dorsi_plantar' (θa ± A), 'inversion_eversion' (θs ± A) or
+    'circumduction' (an ellipse with semi-axes (A_a, A_s))."""
+    A = np.broadcast_to(np.asarray(amplitude_rad, float), (2,))
+    c = np.asarray(centre, float)
+    if kind == "dorsi_plantar":
+        pts = [c, c + [A[0], 0], c, c - [A[0], 0], c]
+        fr = [0, 0.25, 0.5, 0.75, 1]
+    elif kind == "inversion_eversion":
+        pts = [c, c + [0, A[1]], c, c - [0, A[1]], c]
+        fr = [0, 0.25, 0.5, 0.75, 1]
+    elif kind == "circumduction":
+        ph = np.linspace(0, 2 * np.pi, n_points + 1)
+        pts = [c + A * [np.cos(a), np.sin(a)] for a in ph]
+        fr = ph / (2 * np.pi)
+    else:
+        raise AnkleRehabError(f"cyclic exercise kind = {kind!r}: allowed dorsi_plantar, inversion_eversion, circumduction")
+    return Exercise(f"cyclic_{kind}", tuple((float(f), tuple(p)) for f, p in zip(fr, pts)), duration_s, cyclic=True)
+
+
+def hold_at_end_range(start, target, move_s: float, hold_s: float) -> Exercise:
+    T = move_s + hold_s
+    return Exercise("hold", ((0.0, tuple(start)), (1.0, tuple(target))), T, hold_fraction=hold_s / T)
+
+
+# --- settings, limits, weights ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class Limits:
+    """Limits a plan is made under (SI, rad). Ligament limits by name (N); None: not limited."""
+
+    velocity_max_rad_s: float = math.radians(60.0)
+    acceleration_max_rad_s2: float = math.radians(600.0)
+    jerk_max_rad_s3: float = 1e4
+    actuator_force_max_N: float = 2000.0  # thesis Table 3.6
+    ligament_force_max_N: Mapping[str, float] = field(default_factory=dict)
+    q_lower_rad: tuple[float, float] | None = None  # None: the model's anatomical range
+    q_upper_rad: tuple[float, float] | None = None
+
+    def check(self, model) -> None:
+        for name in ("velocity_max_rad_s", "acceleration_max_rad_s2", "jerk_max_rad_s3", "actuator_force_max_N"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise AnkleRehabError(f"limits: {name} = {v!r} is outside the allowed range (0, inf)")
+        for k, v in self.ligament_force_max_N.items():
+            if k not in model.ligament_names:
+                raise AnkleRehabError(f"limits: unknown ligament {k!r}; allowed: {', '.join(model.ligament_names)}")
+            if not (math.isfinite(v) and v > 0):
+                raise AnkleRehabError(f"limits: ligament_force_max_N[{k!r}] = {v!r} is outside (0, inf)")
+        lo, hi = self.range(model)
+        if np.any(lo >= hi) or np.any(lo < model.q_lower - 1e-12) or np.any(hi > model.q_upper + 1e-12):
+            raise AnkleRehabError(
+                f"limits: range [{np.degrees(lo).round(2).tolist()}, {np.degrees(hi).round(2).tolist()}] deg is empty or "
+                f"outside the model range [{np.degrees(model.q_lower).round(1).tolist()}, {np.degrees(model.q_upper).round(1).tolist()}] deg")
+
+    def range(self, model):
+        lo = np.asarray(model.q_lower if self.q_lower_rad is None else self.q_lower_rad, float)
+        hi = np.asarray(model.q_upper if self.q_upper_rad is None else self.q_upper_rad, float)
+        return lo, hi
+
+    def as_dict(self) -> dict:
+        return {"velocity_max_rad_s": self.velocity_max_rad_s, "acceleration_max_rad_s2": self.acceleration_max_rad_s2,
+                "jerk_max_rad_s3": self.jerk_max_rad_s3, "actuator_force_max_N": self.actuator_force_max_N,
+                "ligament_force_max_N": dict(self.ligament_force_max_N)}
+
+
+@dataclass(frozen=True)
+class CollocationSettings:
+    n_intervals: int = 40
+    scheme: str = "trapezoidal"
+    free_time: bool = False
+    duration_bounds_s: tuple[float, float] = (0.5, 30.0)
+    weight_time: float = 0.0
+    weight_jerk: float = 1e-6
+    weight_force: float = 1e-8
+    hessian: str = "exact"
+    ipopt_tol: float = 1e-6
+    max_iter: int = 500
+
+    def __post_init__(self):
+        if self.scheme not in SCHEMES:
+            raise AnkleRehabError(f"scheme = {self.scheme!r}: allowed {', '.join(SCHEMES)}")
+        if not isinstance(self.n_intervals, int) or self.n_intervals < 4:
+            raise AnkleRehabError(f"n_intervals = {self.n_intervals!r}: need an integer >= 4")
+
+
+@dataclass(frozen=True)
+class CollocationResult:
+    status: str
+    success: bool
+    t: np.ndarray
+    x: np.ndarray  # (N+1) x n_x
+    forces: np.ndarray  # (N+1) x n_act
+    cost: float
+    iterations: int
+    solve_time_s: float
+    duration_s: float
+    stats: Mapping = field(default_factory=dict)
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.x[:, 0:2]
+
+    @property
+    def qdot(self) -> np.ndarray:
+        return self.x[:, 2:4]
+
+
+def _platform_functions(platform):
+    """Symbolic (Θ -> lengths, J_ω) of robot_interface.platform.Platform at its nominal centre."""
+    th = ca.SX.sym("theta", 3)
+    centre = ca.DM(platform.geometry.centre)
+    out = platform.f_kinematics(th, centre)
+    return ca.Function("platform_lJw", [th], [out[0], out[2]]), np.asarray(platform.geometry.length_min, float), \
+        np.asarray(platform.geometry.length_max, float)
+
+
+class CollocationProblem:
+    """A collocation NLP for one exercise structure (number and timing of waypoints, cyclic or not,
+    hold), built once; ``solve`` re-solves for new waypoint values, limits, weights and model
+    parameters, warm-started from the previous solution."""
+
+    def __init__(self, model, platform, exercise: Exercise, settings: CollocationSettings = CollocationSettings()):
+        from biomech.kinematics import euler_xyz_from_R  # noqa: PLC0415  (one definition)
+
+        self.model, self.platform, self.exercise, self.settings = model, platform, exercise, settings
+        s = settings
+        N = s.n_intervals
+        nx = int(model.f_rhs.size1_in(0))
+        n_act_in = int(model.f_rhs.size1_in(1))
+        n_lig = len(model.ligament_names)
+        f_plat, self._lmin, self._lmax = _platform_functions(platform)
+        n_F = int(f_plat.size1_out(0))
+        self.names = element_names(model)
+        self.nx, self.n_F, self.n_lig = nx, n_F, n_lig
+
+        # one SX function per node: static cost integrand, static tensions, lengths, robot moment
+        q = ca.SX.sym("q", 2)
+        w = ca.SX.sym("w", len(self.names))
+        p = ca.SX.sym("p", len(model.p_nominal))
+        t_lig, f_mus, _, _, M_a, M_s = model.f_static(q, p)
+        integrand = ca.dot(w, ca.vertcat(t_lig**2, f_mus**2, ca.sumsqr(M_a), ca.sumsqr(M_s)))
+        theta = euler_xyz_from_R(model.f_foot_rotation(q))
+        L, Jw = f_plat(theta)
+        self.f_node = ca.Function("node", [q, w, p], [integrand, t_lig, L])
+        F = ca.SX.sym("F", n_F)
+        xs = ca.SX.sym("x", nx)
+        moment = ca.mtimes(ca.transpose(f_plat(euler_xyz_from_R(model.f_foot_rotation(xs[0:2])))[1]), F)
+        xdot = model.f_rhs(xs, ca.DM.zeros(n_act_in), ca.vertcat(ca.DM.zeros(3), moment), p)
+        self.f_dyn = ca.Function("dyn", [xs, F, p], [xdot])
+        self.f_moment = ca.Function("robot_moment", [xs, F], [moment])
+
+        opti = ca.Opti()
+        self.opti = opti
+        X = opti.variable(nx, N + 1)
+        U = opti.variable(n_F, N + 1)
+        self.X, self.U = X, U
+        if s.free_time:
+            T = opti.variable()
+            opti.subject_to(opti.bounded(s.duration_bounds_s[0], T, s.duration_bounds_s[1]))
+            self.T = T
+        else:
+            T = opti.parameter()
+            self.T = T
+        h = T / N
+        P = opti.parameter(len(model.p_nominal))
+        Wt = opti.parameter(len(self.names))
+        n_wp = len(exercise.waypoints)
+        WP = opti.parameter(2, n_wp)
+        v_max, a_max, j_max, F_max = (opti.parameter() for _ in range(4))
+        lig_max = opti.parameter(n_lig) if n_lig else None
+        q_lo, q_hi = opti.parameter(2), opti.parameter(2)
+        self.par = dict(P=P, W=Wt, WP=WP, v_max=v_max, a_max=a_max, j_max=j_max, F_max=F_max,
+                        lig_max=lig_max, q_lo=q_lo, q_hi=q_hi)
+
+        dyn = self.f_dyn.map(N + 1)
+        Xdot = dyn(X, U, ca.repmat(P, 1, N + 1))
+        if s.scheme == "trapezoidal":
+            opti.subject_to(X[:, 1:] - X[:, :-1] == h / 2 * (Xdot[:, 1:] + Xdot[:, :-1]))
+        else:
+            Xm = opti.variable(nx, N)
+            Um = opti.variable(n_F, N)
+            self.Xm, self.Um = Xm, Um
+            Xmdot = self.f_dyn.map(N)(Xm, Um, ca.repmat(P, 1, N))
+            opti.subject_to(Xm == (X[:, 1:] + X[:, :-1]) / 2 + h / 8 * (Xdot[:, :-1] - Xdot[:, 1:]))
+            opti.subject_to(X[:, 1:] - X[:, :-1] == h / 6 * (Xdot[:, :-1] + 4 * Xmdot + Xdot[:, 1:]))
+            opti.subject_to(opti.bounded(-F_max, ca.vec(Um), F_max))
+
+        c_node, t_node, L_node = self.f_node.map(N + 1)(X[0:2, :], ca.repmat(Wt, 1, N + 1), ca.repmat(P, 1, N + 1))
+        acc = Xdot[2:4, :]
+        jerk = (acc[:, 1:] - acc[:, :-1]) / h
+        trap = lambda row: h * (ca.sum2(row) - (row[:, 0] + row[:, -1]) / 2)  # noqa: E731
+        cost = trap(c_node) + s.weight_jerk * h * ca.sumsqr(jerk) + s.weight_force * trap(ca.sum1(U**2))
+        if s.free_time and s.weight_time:
+            cost = cost + s.weight_time * T
+        opti.minimize(cost)
+        self.cost_expr = cost
+
+        # limits
+        opti.subject_to(opti.bounded(ca.vec(ca.repmat(q_lo, 1, N + 1)), ca.vec(X[0:2, :]), ca.vec(ca.repmat(q_hi, 1, N + 1))))
+        opti.subject_to(opti.bounded(-v_max, ca.vec(X[2:4, :]), v_max))
+        opti.subject_to(opti.bounded(-a_max, ca.vec(acc), a_max))
+        opti.subject_to(opti.bounded(-j_max, ca.vec(jerk), j_max))
+        opti.subject_to(opti.bounded(-F_max, ca.vec(U), F_max))
+        opti.subject_to(opti.bounded(ca.vec(ca.repmat(ca.DM(self._lmin), 1, N + 1)), ca.vec(L_node),
+                                     ca.vec(ca.repmat(ca.DM(self._lmax), 1, N + 1))))
+        if n_lig:
+            opti.subject_to(ca.vec(t_node) <= ca.vec(ca.repmat(lig_max, 1, N + 1)))
+
+        # boundary conditions and waypoints
+        self.wp_nodes = [int(round(f * N)) for f, _ in exercise.waypoints]
+        if len(set(self.wp_nodes)) != len(self.wp_nodes):
+            raise AnkleRehabError(f"exercise: {n_wp} waypoints need more than {N} intervals")
+        for k, node in enumerate(self.wp_nodes):
+            if exercise.cyclic and node == N:
+                continue
+            opti.subject_to(X[0:2, node] == WP[:, k])
+        n_int = nx - 4
+        if exercise.cyclic:
+            opti.subject_to(X[0:4, N] == X[0:4, 0])
+        else:
+            opti.subject_to(X[2:4, 0] == 0)
+            opti.subject_to(X[2:4, N] == 0)
+            if n_int:  # relaxed internal states at the start (δ2 = 0, l_ce at static equilibrium)
+                opti.subject_to(X[4:4 + n_lig, 0] == 0)
+                if nx > 4 + n_lig:
+                    opti.subject_to(X[4 + n_lig:, 0] == model.f_static_lce(WP[:, 0], P))
+        if exercise.hold_fraction > 0:
+            first = int(round((1 - exercise.hold_fraction) * N))
+            for node in range(first, N + 1):
+                opti.subject_to(X[0:2, node] == WP[:, n_wp - 1])
+                opti.subject_to(X[2:4, node] == 0)
+
+        self._set_solver(s.ipopt_tol)
+        self._last = None
+
+    def _set_solver(self, tol: float) -> None:
+        s = self.settings
+        ipopt = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": s.max_iter}
+        if s.hessian == "limited-memory":
+            ipopt["hessian_approximation"] = "limited-memory"
+        self.opti.solver("ipopt", {"expand": False, "print_time": False}, ipopt)
+
+    # -- solving -----------------------------------------------------------------------------------
+    def _set_parameters(self, exercise, limits, weights, p, duration_s):
+        m, par, o = self.model, self.par, self.opti
+        limits.check(m)
+        lo, hi = limits.range(m)
+        pts = exercise.points
+        for k, pt in enumerate(pts):
+            for i, name in enumerate(("theta_a", "theta_s")):
+                if not lo[i] <= pt[i] <= hi[i]:
+                    raise ModelRangeError(
+                        f"waypoint {k}: {name} = {math.degrees(pt[i]):.2f} deg is outside the allowed range "
+                        f"[{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
+        o.set_value(par["P"], m.p_nominal if p is None else np.asarray(p, float))
+        o.set_value(par["W"], weight_vector(m, weights))
+        o.set_value(par["WP"], pts.T)
+        o.set_value(par["v_max"], limits.velocity_max_rad_s)
+        o.set_value(par["a_max"], limits.acceleration_max_rad_s2)
+        o.set_value(par["j_max"], limits.jerk_max_rad_s3)
+        o.set_value(par["F_max"], limits.actuator_force_max_N)
+        if self.n_lig:
+            o.set_value(par["lig_max"], [limits.ligament_force_max_N.get(n, NO_LIMIT) for n in m.ligament_names])
+        o.set_value(par["q_lo"], lo)
+        o.set_value(par["q_hi"], hi)
+        if not self.settings.free_time:
+            o.set_value(self.T, duration_s)
+
+    def _initial_guess(self, exercise, p, duration_s):
+        """Waypoints joined by minimum-jerk pieces; internal states relaxed; zero forces."""
+        N = self.settings.n_intervals
+        o = self.opti
+        tau = np.linspace(0, 1, N + 1)
+        fr = np.array([w[0] for w in exercise.waypoints])
+        pts = exercise.points
+        q = np.zeros((N + 1, 2))
+        qd = np.zeros((N + 1, 2))
+        T = duration_s
+        for k in range(len(fr) - 1):
+            sel = (tau >= fr[k]) & (tau <= fr[k + 1])
+            s = (tau[sel] - fr[k]) / (fr[k + 1] - fr[k])
+            b = 10 * s**3 - 15 * s**4 + 6 * s**5
+            bd = (30 * s**2 - 60 * s**3 + 30 * s**4) / ((fr[k + 1] - fr[k]) * T)
+            q[sel] = pts[k] + np.outer(b, pts[k + 1] - pts[k])
+            qd[sel] = np.outer(bd, pts[k + 1] - pts[k])
+        if exercise.hold_fraction > 0:
+            first = int(round((1 - exercise.hold_fraction) * N))
+            s = np.clip(tau / (1 - exercise.hold_fraction), 0, 1)
+            b = 10 * s**3 - 15 * s**4 + 6 * s**5
+            q = pts[0] + np.outer(b, pts[-1] - pts[0])
+            qd = np.gradient(q, tau * T, axis=0)
+            qd[first:] = 0
+        X0 = np.zeros((self.nx, N + 1))
+        X0[0:2] = q.T
+        X0[2:4] = qd.T
+        if self.nx > 4 + self.n_lig:
+            pv = self.model.p_nominal if p is None else np.asarray(p, float)
+            lce = self.model.f_static_lce.map(N + 1)(q.T, np.repeat(pv[:, None], N + 1, axis=1))
+            X0[4 + self.n_lig:] = np.asarray(lce)
+        o.set_initial(self.X, X0)
+        o.set_initial(self.U, 0)
+        if self.settings.scheme == "hermite-simpson":
+            o.set_initial(self.Xm, (X0[:, 1:] + X0[:, :-1]) / 2)
+            o.set_initial(self.Um, 0)
+        if self.settings.free_time:
+            o.set_initial(self.T, duration_s)
+
+    def solve(self, exercise: Exercise | None = None, limits: Limits = Limits(), weights: Mapping[str, float] | None = None,
+              p=None, warm_start: bool = True) -> CollocationResult:
+        ex = self.exercise if exercise is None else exercise
+        if len(ex.waypoints) != len(self.exercise.waypoints) or ex.cyclic != self.exercise.cyclic \
+                or ex.hold_fraction != self.exercise.hold_fraction \
+                or [w[0] for w in ex.waypoints] != [w[0] for w in self.exercise.waypoints]:
+            raise AnkleRehabError("exercise: a different structure (waypoint count/timing, cyclic, hold) needs a new "
+                                  "CollocationProblem; only the waypoint values and the duration can change")
+        if weights is None:
+            from optimize.spline_problem import TABLE_6_3_WEIGHTS  # noqa: PLC0415
+            weights = {k: v for k, v in TABLE_6_3_WEIGHTS.items() if k in self.names}
+        self._set_parameters(ex, limits, weights, p, ex.duration_s)
+        if warm_start and self._last is not None:
+            self.opti.set_initial(self._last.value_variables())
+            self.opti.set_initial(self.opti.lam_g, self._last.value(self.opti.lam_g))
+        else:
+            self._initial_guess(ex, p, ex.duration_s)
+        t0 = time.perf_counter()
+        try:
+            sol = self.opti.solve()
+            ok_call = True
+        except RuntimeError:
+            sol = self.opti.debug
+            ok_call = False
+        elapsed = time.perf_counter() - t0
+        st = self.opti.stats()
+        status = str(st.get("return_status", "unknown"))
+        ok = ok_call and bool(st.get("success", False)) and status in SUCCESS_STATUSES
+        if ok:
+            self._last = sol
+        X = np.asarray(sol.value(self.X)).reshape(self.nx, -1).T
+        U = np.asarray(sol.value(self.U)).reshape(self.n_F, -1).T
+        T = float(sol.value(self.T))
+        stats = {"solver": "ipopt", "return_status": status, "iterations": int(st.get("iter_count", -1)),
+                 "success": ok, "scheme": self.settings.scheme, "n_intervals": self.settings.n_intervals,
+                 "warm_start": bool(warm_start and self._last is not None)}
+        return CollocationResult(status, ok, np.linspace(0, T, self.settings.n_intervals + 1), X, U,
+                                 float(sol.value(self.cost_expr)), int(st.get("iter_count", -1)), elapsed, T, stats)
+
+    # -- sensitivity ------------------------------------------------------------------------------
+    def sensitivity(self, parameter_names: Sequence[str], exercise: Exercise | None = None,
+                    limits: Limits = Limits(), weights: Mapping[str, float] | None = None, active_tol: float = 1e-6):
+        """(optimal q at the nodes (N+1) x 2, d q*/d p (N+1) x 2 x k) for the named model
+        parameters, by the implicit function theorem on the KKT conditions at Ipopt's solution:
+        [H Aᵀ; A 0] [dz; dλ] = -[∂∇L/∂p; ∂(g - bound)/∂p] over the equality and active
+        inequality constraints, with exact second derivatives from CasADi. (casadi's own
+        ``jacobian`` through the solver call needs a regular KKT matrix, which the many weakly active
+        bounds of a collocation NLP do not give; this solves the same system in the least-squares
+        sense.)"""
+        # the KKT conditions hold only to the solver tolerance: solve tightly for the derivative
+        self._set_solver(min(self.settings.ipopt_tol, 1e-10))
+        try:
+            res = self.solve(exercise, limits, weights)
+        finally:
+            self._set_solver(self.settings.ipopt_tol)
+        if not res.success:
+            raise AnkleRehabError(f"sensitivity: the nominal solve did not converge ({res.status})")
+        names = list(self.model.param_names)
+        for n in parameter_names:
+            if n not in names:
+                raise AnkleRehabError(f"sensitivity: unknown model parameter {n!r}")
+        idx = [names.index(n) for n in parameter_names]
+        o, sol = self.opti, self._last
+        z, g, P = o.x, o.g, self.par["P"]
+        lam = ca.MX.sym("lam", g.shape[0])
+        Lag = o.f + ca.dot(lam, g)
+        grad = ca.gradient(Lag, z)
+        lbg, ubg = o.lbg, o.ubg
+        fun = ca.Function("kkt", [z, lam, o.p], [ca.hessian(Lag, z)[0], ca.jacobian(grad, P), ca.jacobian(g, z),
+                                                  ca.jacobian(g, P), ca.jacobian(lbg, P), ca.jacobian(ubg, P), g, lbg, ubg])
+        zv, lv, pv = sol.value(z), sol.value(o.lam_g), sol.value(o.p)
+        H, Hp, A, Ap, Lp, Up, gv, lo, hi = (np.asarray(v, float) for v in fun(zv, lv, pv))
+        lo, hi, gv, lv = lo.ravel(), hi.ravel(), gv.ravel(), np.atleast_1d(lv).ravel()
+        eq = np.abs(hi - lo) <= 1e-12
+        at_lo = ~eq & (np.abs(gv - lo) <= active_tol * (1 + np.abs(lo))) & (lv < -active_tol)
+        at_hi = ~eq & (np.abs(gv - hi) <= active_tol * (1 + np.abs(hi))) & (lv > active_tol)
+        act = eq | at_lo | at_hi
+        bound_p = np.where(at_lo[:, None], Lp, Up)
+        Aa, Ba = A[act], (Ap - bound_p)[act]
+        nz, na = H.shape[0], Aa.shape[0]
+        K = np.block([[H, Aa.T], [Aa, np.zeros((na, na))]])
+        rhs = -np.vstack([Hp[:, idx], Ba[:, idx]])
+        dz = np.linalg.lstsq(K, rhs, rcond=None)[0][:nz]
+        # the q rows of X inside z
+        Fq = ca.Function("q_of_z", [z], [ca.vec(self.X[0:2, :])])
+        Jq = np.asarray(ca.Function("dq_dz", [z], [ca.jacobian(Fq(z), z)])(zv))
+        n = self.settings.n_intervals + 1
+        return res.q, (Jq @ dz).reshape(n, 2, len(idx))
