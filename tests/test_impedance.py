@@ -278,3 +278,37 @@ def test_thesis_8_5_vertical_force_held_within_a_few_newtons(robot):
     assert np.min(r["theta"][:, 0]) < -0.25 * math.pi / 6 and np.max(r["theta"][:, 0]) > 0.4 * math.pi / 6
     print(f"8.5: max |f_vert + 150| = {np.max(np.abs(f_err)):.3f} N; RMS error (deg) "
           f"{np.degrees(np.sqrt(np.mean(err ** 2, axis=0))).round(2).tolist()}")
+
+
+class ForceControlledPlant:
+    """The test plant with the robot-side inner MIMO force loop (0.75 ms) inside: the interface of
+    the coupled plant, ``reset()`` / ``step(actuator_forces)`` for one 3 ms control period."""
+
+    def __init__(self, platform, dynamics, control_period=0.003, theta0=(0.0, 0.0, 0.0), **kw):
+        from robot_interface.force_control import MimoForceController
+        from robot_interface.impedance import thesis_inner_schedule
+
+        self.plant = CompliantPlatformPlant(platform, dynamics, **kw)
+        self.platform = platform
+        self.inner = MimoForceController(self.plant.hw, self.plant.timing, thesis_inner_schedule(),
+                                         np.diag([0.047, 0.045, 0.04]))
+        self.n_inner = int(round(control_period / self.plant.timing.T))
+        self.theta0 = np.array(theta0, float)
+
+    def reset(self, theta=None):
+        self.plant.reset(theta=self.theta0 if theta is None else theta)
+        l, F = self.plant.measure()
+        self.inner.reset(F)
+        return self.measure()
+
+    def measure(self):
+        l, F = self.plant.measure()
+        return {"lengths": l, "load_cell_forces": F, "theta_true": self.plant.theta.copy()}
+
+    def step(self, actuator_forces):
+        th = self.plant.theta
+        self.inner.set_configuration(self.platform.jacobian(th), th)   # the robot's own FK, ideal here
+        for _ in range(self.n_inner):
+            _, F = self.plant.measure()
+            self.plant.step_currents(self.inner.step(np.asarray(actuator_forces, float), F))
+        return self.measure()

@@ -1,0 +1,132 @@
+"""The plan executor on the simulated robot: envelope checks before motion, every controller and
+mode, the log and the summary."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from anklerehab.errors import AnkleRehabError
+from optimize import plan as P
+from robot_interface.driver import SimulatedRobot
+from robot_interface.executor import (CONTROLLERS, MODES, ExecutionSettings, PlanData, PlanOutsideEnvelope,
+                                      check_envelope, execute)
+from robot_interface.platform import default_platform
+from robot_interface.platform_dynamics import PlatformDynamics
+from robot_interface.safety import SafetyLimits
+from test_impedance import ForceControlledPlant
+
+
+@pytest.fixture(scope="session")
+def model():
+    from biomech.model import build_default_model
+    return build_default_model()
+
+
+@pytest.fixture(scope="session")
+def robot():
+    data, plat = default_platform()
+    return plat, PlatformDynamics(plat, data.dynamics)
+
+
+def make_plan(model, duration=2.0, amp=(0.18, 0.08)):
+    """One smooth supination-pronation cycle, at rest at both ends (so it can be repeated),
+    f(t) = sin(2 pi t/T) sin^2(pi t/T), sampled at 3 ms."""
+    period = P.DEFAULT_CONTROL_PERIOD_S
+    T = duration
+    t = np.arange(int(round(T / period)) + 1) * period
+    s2, s1 = np.sin(2 * math.pi * t / T), np.sin(math.pi * t / T)
+    f = s2 * s1 ** 2
+    fd = (2 * math.pi / T) * np.cos(2 * math.pi * t / T) * s1 ** 2 + (math.pi / T) * s2 * s2
+    q = np.column_stack([a * f for a in amp])
+    qd = np.column_stack([a * fd for a in amp])
+    return P.build_plan(t, q, qd, model=model, platform=P.default_platform(),
+                        exercise={"type": "passive_rom", "method": "test"}, limits={}, weights={}, solver={})
+
+
+@pytest.fixture(scope="session")
+def plan(model):
+    return make_plan(model)
+
+
+def sim_robot(robot, **kw):
+    plat, dyn = robot
+    return SimulatedRobot(ForceControlledPlant(plat, dyn, **kw), control_period=0.003)
+
+
+def test_passive_impedance_run_tracks_and_logs_everything(robot, plan, model):
+    plat, dyn = robot
+    res = execute(plan, sim_robot(robot), plat, dyn, ExecutionSettings(), model=model)
+    s = res.summary()
+    assert res.completed and not res.stopped and s["safety_events"] == []
+    n = len(plan["trajectory"]["time_s"])
+    assert res.log["t"].shape == (n,) and res.log["F_meas"].shape == (n, 4)
+    assert all(np.all(np.isfinite(res.log[k])) for k in ("theta", "F_cmd", "F_meas", "tau_int", "f_vert"))
+    # vertical force regulated by the null space (-150 N)
+    assert np.max(np.abs(res.log["f_vert"][100:] + 150.0)) < 5.0
+    assert s["peak_actuator_force_N"] < plat.geometry.force_max
+    assert 0 < s["rms_error_deg"]["x"] < 15.0
+    assert s["peak_ligament_tension_N"] is not None and s["peak_ligament_tension_N"] >= 0
+    assert res.log["ligament_tension"].shape == (n, len(model.ligament_names))
+
+
+@pytest.mark.parametrize("controller", ["variable", "adaptive", "ilic"])
+def test_other_controllers_run_safely(robot, plan, model, controller):
+    plat, dyn = robot
+    settings = ExecutionSettings(controller=controller, iterations=2 if controller == "ilic" else 1)
+    res = execute(plan, sim_robot(robot), plat, dyn, settings, model=model)
+    assert res.completed, res.summary()["safety_events"]
+    assert np.max(np.abs(res.log["F_cmd"])) < plat.geometry.force_max
+    if controller == "ilic":        # learning between repetitions lowers the tracking error
+        it = res.log["iteration"]
+        e = np.linalg.norm(res.log["theta_d"] - res.log["theta"], axis=1)
+        assert np.sqrt(np.mean(e[it == 1] ** 2)) < np.sqrt(np.mean(e[it == 0] ** 2))
+
+
+@pytest.mark.parametrize("mode", ["assisted", "active", "resistive"])
+def test_modes_set_the_impedance(robot, plan, mode):
+    plat, dyn = robot
+    res = execute(plan, sim_robot(robot), plat, dyn, ExecutionSettings(mode=mode))
+    assert res.completed
+    K_plan = P.DEFAULT_STIFFNESS_NM_PER_RAD
+    k = res.log["K_diag"][:, 0]
+    if mode == "assisted":
+        assert np.allclose(k, 0.5 * K_plan)
+    if mode == "active":                   # nearly transparent: the passive foot barely follows
+        assert np.allclose(k, 0.05 * K_plan)
+        assert np.max(np.abs(res.log["theta"][:, 0])) < 0.3 * np.max(np.abs(res.log["theta_d"][:, 0])) + 0.02
+    if mode == "resistive":                # a spring about the start pose
+        assert np.allclose(res.log["theta_d"], res.log["theta_d"][0])
+        assert np.allclose(k, 2.0 * K_plan)
+
+
+def test_envelope_refuses_before_any_motion(robot, model):
+    plat, dyn = robot
+    plan = make_plan(model, duration=0.6, amp=(0.3, 0.1))   # far faster than the actuators can move
+    drv = sim_robot(robot)
+    with pytest.raises(PlanOutsideEnvelope, match="refused before any motion") as ei:
+        execute(plan, drv, plat, dyn)
+    assert isinstance(ei.value, AnkleRehabError)
+    assert drv.steps == 0 and np.all(drv._cmd == 0)
+
+
+def test_envelope_names_velocity_and_force(robot, plan):
+    plat, dyn = robot
+    pd = PlanData.from_plan(plan)
+    with pytest.raises(PlanOutsideEnvelope, match="velocity"):
+        check_envelope(pd, plat, dyn, SafetyLimits.from_platform(plat.geometry, omega_max=0.2))
+    with pytest.raises(PlanOutsideEnvelope, match="actuator force|moment capacity"):
+        check_envelope(pd, plat, dyn, SafetyLimits.from_platform(plat.geometry, force_max=100.0))
+    with pytest.raises(PlanOutsideEnvelope, match="range.*orientation x"):
+        check_envelope(pd, plat, dyn, SafetyLimits.from_platform(plat.geometry, theta_max=np.radians([5, 30, 45])))
+    rep = check_envelope(pd, plat, dyn, SafetyLimits.from_platform(plat.geometry))
+    assert rep["peak_force_bound_N"] < plat.geometry.force_max and rep["min_moment_margin_Nm"] > 0
+
+
+def test_bad_settings_are_named():
+    with pytest.raises(AnkleRehabError, match="controller"):
+        ExecutionSettings(controller="pid")
+    with pytest.raises(AnkleRehabError, match="mode"):
+        ExecutionSettings(mode="fast")
+    assert set(CONTROLLERS) == {"impedance", "variable", "adaptive", "ilic"} and len(MODES) == 4
