@@ -178,6 +178,19 @@ class CollocationResult:
     solve_time_s: float
     duration_s: float
     stats: Mapping = field(default_factory=dict)
+    forces_mid: np.ndarray | None = None  # Hermite-Simpson: forces at the interval midpoints
+
+    def force_at(self, t: float) -> np.ndarray:
+        """The control as the scheme defines it: linear (trapezoidal) or quadratic through the
+        midpoint (Hermite-Simpson) within each interval."""
+        h = self.t[1] - self.t[0]
+        k = int(min(max(np.floor(t / h), 0), len(self.t) - 2))
+        s = (t - self.t[k]) / h
+        a, b = self.forces[k], self.forces[k + 1]
+        if self.forces_mid is None:
+            return (1 - s) * a + s * b
+        m = self.forces_mid[k]
+        return 2 * (s - 0.5) * (s - 1) * a - 4 * s * (s - 1) * m + 2 * s * (s - 0.5) * b
 
     @property
     def q(self) -> np.ndarray:
@@ -416,6 +429,7 @@ class CollocationProblem:
         st = self.opti.stats()
         status = str(st.get("return_status", "unknown"))
         ok = ok_call and bool(st.get("success", False)) and status in SUCCESS_STATUSES
+        warm = bool(warm_start and self._last is not None)
         if ok:
             self._last = sol
         X = np.asarray(sol.value(self.X)).reshape(self.nx, -1).T
@@ -423,9 +437,11 @@ class CollocationProblem:
         T = float(sol.value(self.T))
         stats = {"solver": "ipopt", "return_status": status, "iterations": int(st.get("iter_count", -1)),
                  "success": ok, "scheme": self.settings.scheme, "n_intervals": self.settings.n_intervals,
-                 "warm_start": bool(warm_start and self._last is not None)}
+                 "warm_start": warm}
+        Um = (np.asarray(sol.value(self.Um)).reshape(self.n_F, -1).T if self.settings.scheme == "hermite-simpson" else None)
         return CollocationResult(status, ok, np.linspace(0, T, self.settings.n_intervals + 1), X, U,
-                                 float(sol.value(self.cost_expr)), int(st.get("iter_count", -1)), elapsed, T, stats)
+                                 float(sol.value(self.cost_expr)), int(st.get("iter_count", -1)), elapsed, T, stats,
+                                 forces_mid=Um)
 
     # -- sensitivity ------------------------------------------------------------------------------
     def sensitivity(self, parameter_names: Sequence[str], exercise: Exercise | None = None,

@@ -38,11 +38,9 @@ def test_point_to_point_meets_boundary_conditions_and_dynamics(solved, model):
     np.testing.assert_allclose(r.qdot[[0, -1]], 0, atol=1e-8)
     # the robot's actuator forces explain the motion: integrate the stand-in dynamics forward
     from scipy.integrate import solve_ivp
-    from scipy.interpolate import interp1d
-    Fi = interp1d(r.t, r.forces, axis=0)
-    f = lambda t, x: np.asarray(pr.f_dyn(x, Fi(min(t, r.t[-1])), model.p_nominal)).ravel()  # noqa: E731
+    f = lambda t, x: np.asarray(pr.f_dyn(x, r.force_at(t), model.p_nominal)).ravel()  # noqa: E731
     sim = solve_ivp(f, (0, r.t[-1]), r.x[0], t_eval=r.t, rtol=1e-9, atol=1e-11)
-    tol = 0.06  # open-loop replay with linearly interpolated forces (HS uses midpoint forces)
+    tol = 0.05 if pr.settings.scheme == "trapezoidal" else 0.01  # HS is the more accurate
     assert np.max(np.abs(sim.y[0:2].T - r.q)) < tol
 
 
