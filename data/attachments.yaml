@@ -60,17 +60,18 @@ ligaments:
     relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
 - name: CFL
   description: calcaneofibular ligament
-  source: 'placed by geometry/place_default_ligaments.py: origin: anterior part of the lateral malleolar tip, below
-    the ATaFL; insertion: lateral calcaneal wall posterosuperior to the peroneal trochlea: nearest lateral-wall
-    point >= 8 mm posterior and >= 12 mm inferior to the tip (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc
-    18:557-569))'
+  source: 'placed by geometry/place_default_ligaments.py: origin: lower anterior border of the lateral malleolus,
+    ~6 mm above its tip, below the ATaFL (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569));
+    insertion: lateral calcaneal wall posterosuperior to the peroneal trochlea, nearest lateral-wall point to a
+    target 27 mm from the origin running posteroinferiorly at 40 deg to the fibular long axis (Edama et al. 2017,
+    J Foot Ankle Res 10:62: 20-59 deg, modal class 40-49 deg; Burks & Morgan 1994, Am J Sports Med 22:72-77)'
   points:
   - bone: fibula
     label: origin
     position_m: [-0.010007, -0.401116, 0.023805]
   - bone: foot
     label: insertion
-    position_m: [0.029474, 0.022854, 0.015172]
+    position_m: [0.031117, 0.020285, 0.016318]
   params:
     A_N: {value: 12.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
         not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
@@ -87,15 +88,15 @@ ligaments:
 - name: LTaCL
   description: lateral talocalcaneal ligament
   source: 'placed by geometry/place_default_ligaments.py: origin: lateral process of the talus; insertion: lateral
-    calcaneal surface anteroinferior to it, deep and parallel to the CFL (Golano et al. 2010 (Knee Surg Sports Traumatol
-    Arthrosc 18:557-569))'
+    calcaneal surface posteroinferior to it, the nearest lateral calcaneal point 12 mm along the CFL direction (parallel,
+    deep and anterior to the CFL) (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
   points:
   - bone: talus
     label: origin
     position_m: [0.004027, -0.013425, 0.019898]
   - bone: foot
     label: insertion
-    position_m: [0.057298, 0.018699, 0.012374]
+    position_m: [0.045571, 0.017427, 0.013448]
   params:
     A_N: {value: 6.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could not
         be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so that
@@ -111,16 +112,18 @@ ligaments:
     relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
 - name: ATCL
   description: anterior talocalcaneal ligament
-  source: 'placed by geometry/place_default_ligaments.py: origin: inferolateral talar neck; insertion: dorsal calcaneus
-    at the anterior sinus tarsi, nearest calcaneal surface (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc
-    18:557-569))'
+  source: 'placed by geometry/place_default_ligaments.py: origin: inferior talar neck (roof of the sinus tarsi,
+    lowest talus point at 55-80 % of its length); insertion: dorsal calcaneus at the anterior sinus tarsi, nearest
+    calcaneal point to a target 6 mm lateral, 3 mm anterior and 8 mm inferior of the origin, so that the fibres
+    run superomedially as in the cervical region of the sinus tarsi (Sarrafian''s Anatomy of the Foot and Ankle,
+    3rd ed., ch. 4; Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
   points:
   - bone: talus
     label: origin
-    position_m: [0.007911, -0.011994, 0.015886]
+    position_m: [0.007857, -0.012184, 0.013914]
   - bone: foot
     label: insertion
-    position_m: [0.061096, 0.024088, 0.00809]
+    position_m: [0.059494, 0.021923, 0.011992]
   params:
     A_N: {value: 6.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could not
         be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so that
@@ -136,16 +139,17 @@ ligaments:
     relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
 - name: ITCL
   description: interosseous talocalcaneal ligament
-  source: 'placed by geometry/place_default_ligaments.py: origin: sulcus tali between the posterior and middle facets;
-    insertion: opposite sulcus calcanei (nearest calcaneal surface) (Golano et al. 2010 (Knee Surg Sports Traumatol
-    Arthrosc 18:557-569))'
+  source: 'placed by geometry/place_default_ligaments.py: ligament of the tarsal canal, which the subtalar axis
+    traverses (Sarrafian ch. 4 and 10): origin = talus point nearest to the model''s subtalar axis among inferior
+    talar points facing the calcaneus (sulcus tali); insertion = calcaneal point nearest to the axis 6-12 mm inferior
+    of it (sulcus calcanei) (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
   points:
   - bone: talus
     label: origin
-    position_m: [0.005111, -0.015023, 0.013639]
+    position_m: [-0.00126, -0.005501, 0.000517]
   - bone: foot
     label: insertion
-    position_m: [0.060856, 0.021914, 0.005499]
+    position_m: [0.041681, 0.034086, -0.006432]
   params:
     A_N: {value: 15.0, unit: N, source: 'assumed: Funk et al. 2000 (J Biomech Eng 122:15-22) table values could
         not be confirmed (full text not accessible while building this file); order-of-magnitude value chosen so
@@ -191,7 +195,7 @@ ligaments:
   points:
   - bone: tibia
     label: origin
-    position_m: [0.013275, -0.381353, -0.023056]
+    position_m: [0.012095, -0.384575, -0.020818]
   - bone: foot
     label: insertion
     position_m: [0.083883, 0.031319, -0.038372]
@@ -239,7 +243,7 @@ ligaments:
   points:
   - bone: tibia
     label: origin
-    position_m: [0.013275, -0.381353, -0.023056]
+    position_m: [0.012095, -0.384575, -0.020818]
   - bone: talus
     label: insertion
     position_m: [0.017451, -0.000895, -0.020162]
@@ -258,13 +262,13 @@ ligaments:
     relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
 - name: PTiTL
   description: posterior tibiotalar ligament (deltoid, deep)
-  source: 'placed by geometry/place_default_ligaments.py: origin: posterior colliculus / intercollicular groove
-    of the medial malleolus; insertion: posteromedial talar tubercle (Golano et al. 2010 (Knee Surg Sports Traumatol
-    Arthrosc 18:557-569))'
+  source: 'placed by geometry/place_default_ligaments.py: origin: posterior colliculus of the medial malleolus (most
+    posterior point of the malleolus proper: distal 10 mm of the tibia, x >= 12 mm); insertion: posteromedial talar
+    tubercle (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
   points:
   - bone: tibia
     label: origin
-    position_m: [-0.023078, -0.383211, -0.003174]
+    position_m: [-0.01214, -0.383999, -0.019772]
   - bone: talus
     label: insertion
     position_m: [-0.014889, -0.004263, -0.007677]

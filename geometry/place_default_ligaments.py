@@ -68,6 +68,8 @@ class _Bone:
 
 
 X, Y, Z = np.eye(3)  # medial, anterior, inferior (G)
+CFL_ANGLE_DEG = 40.0   # Edama et al. 2017 modal class 40-49 deg
+CFL_LENGTH_M = 0.027   # CFL ~20-35 mm long (Golano; Burks & Morgan 1994)
 
 
 def place(anatomy: Anatomy | None = None) -> list[Placement]:
@@ -81,9 +83,12 @@ def place(anatomy: Anatomy | None = None) -> list[Placement]:
     lm_ant_low = fib.extreme(Y + 0.5 * Z, lm(0.0, 0.006))  # anterior part of the tip
     lm_fossa = fib.extreme(X - Y, lm(0.004, 0.015))       # malleolar (digital) fossa: posteromedial
 
-    # Medial malleolus: distal 15 mm of the tibia, medial third.
+    # Medial malleolus: the part of the tibia below the plafond, medial to the talus's medial facet:
+    # the distal 10 mm (the plafond lies ~12 mm above the malleolar tip on this mesh) with x >= 12 mm.
+    # (The former region, distal 15 mm and x >= 3 mm, included the posterior lip of the plafond, where
+    # the posterior tibiotalar ligament's origin had landed, 15 mm lateral of the malleolus.)
     tib_low = tib.extreme(Z)
-    mm = lambda v: (v[:, 2] >= tib_low[2] - 0.015) & (v[:, 0] >= tib.frac(0, 0.6))
+    mm = lambda v: (v[:, 2] >= tib_low[2] - 0.010) & (v[:, 0] >= 0.012)
     mm_tip = tib.extreme(Z + 0.3 * X, mm)
     mm_ant = tib.extreme(Y + 0.3 * Z, mm)                 # anterior colliculus
     mm_post = tib.extreme(-Y + 0.3 * Z, mm)               # posterior colliculus
@@ -97,7 +102,7 @@ def place(anatomy: Anatomy | None = None) -> list[Placement]:
     tal_post_lat = tal.extreme(-Y + 0.2 * Z)   # posterior process (lateral tubercle), PTaFL runs posteromedially
     tal_post_med = tal.extreme(-Y + 0.5 * X, lambda v: v[:, 0] >= tal.centre[0])   # posteromedial tubercle
     tal_lat_proc = tal.extreme(-X + Z, ty(0.2, 0.6))                                # lateral process
-    tal_neck_inf = tal.extreme(Z - 0.5 * X, ty(0.55, 0.8))                          # inferior neck, lateral
+    tal_neck_inf = tal.extreme(Z, ty(0.55, 0.8))                                    # inferior talar neck (roof of the sinus tarsi)
     tal_neck_dors = tal.extreme(-Z + 0.3 * X, ty(0.65, 0.85))                       # dorsal neck
     tal_neck_med = tal.extreme(X, ty(0.55, 0.8))                                    # medial neck
     tal_sulcus = tal.nearest(tal.centre + np.array([-0.004, 0.0, 0.03]), ty(0.4, 0.65))  # sulcus tali
@@ -105,12 +110,38 @@ def place(anatomy: Anatomy | None = None) -> list[Placement]:
     # Foot bone (calcaneus .. metatarsals).
     heel = lambda v: (v[:, 1] >= foot.lo[1]) & (v[:, 1] <= tal.frac(1, 0.5))
     lateral = lambda v: v[:, 0] <= foot.centre[0] - 0.008
-    # CFL runs posteroinferiorly from the tip: nearest lateral calcaneal wall point that is >= 8 mm
-    # posterior and >= 12 mm inferior to the tip.
-    cfl_ins = foot.nearest(tip, lambda v: heel(v) & lateral(v) & (v[:, 1] <= tip[1] - 0.008) & (v[:, 2] >= tip[2] + 0.012))
-    ltacl_ins = foot.nearest(tal_lat_proc + np.array([0.0, 0.004, 0.010]), lambda v: lateral(v))
-    atcl_ins = foot.nearest(tal_neck_inf + np.array([0.0, 0.004, 0.006]))
-    itcl_ins = foot.nearest(tal_sulcus + np.array([0.0, 0.0, 0.004]))
+    # CFL: runs posteroinferiorly from the lower anterior border of the lateral malleolus, at
+    # CFL_ANGLE_DEG to the fibular long axis (taken as G z: shank vertical) in the sagittal plane,
+    # Edama et al. 2017 (J Foot Ankle Res 10:62): 20-59 deg in 81 feet, modal class 40-49 deg (36 %).
+    # Insertion: the lateral calcaneal wall point nearest to CFL_LENGTH_M along that direction
+    # (Golano: a small tubercle posterior and superior to the peroneal trochlea).
+    cfl_dir = np.array([0.0, -np.sin(np.deg2rad(CFL_ANGLE_DEG)), np.cos(np.deg2rad(CFL_ANGLE_DEG))])
+    cfl_ins = foot.nearest(lm_ant_low + CFL_LENGTH_M * cfl_dir, lambda v: heel(v) & lateral(v))
+    # LTaCL: from the lateral process of the talus posteroinferiorly to the lateral calcaneus, parallel,
+    # deep and anterior to the CFL (Golano): nearest lateral calcaneal point ~12 mm along the CFL direction.
+    ltacl_ins = foot.nearest(tal_lat_proc + 0.012 * cfl_dir, lambda v: lateral(v) & (v[:, 2] > tal_lat_proc[2]))
+    # ATCL (anterior talocalcaneal / cervical region of the sinus tarsi): from the dorsal calcaneus at the
+    # anterior sinus tarsi superomedially to the inferolateral talar neck (Sarrafian: the cervical
+    # ligament runs from the calcaneal floor of the sinus tarsi upward and medially to the talar neck):
+    # nearest calcaneal point to a target 6 mm lateral, 3 mm anterior and 8 mm inferior of the talar end.
+    atcl_ins = foot.nearest(tal_neck_inf + np.array([-0.006, 0.003, 0.008]), lambda v: v[:, 2] > tal_neck_inf[2])
+    # ITCL: the ligament of the tarsal canal. The subtalar axis passes through the tarsal canal and
+    # sinus tarsi (Sarrafian; Inman's axis through the sinus tarsi), so the ligament is placed where the
+    # model's subtalar axis crosses the talocalcaneal interface: talar end = talus point nearest to the
+    # axis among inferior talar points that face the calcaneus (a calcaneal point within 5 mm);
+    # calcaneal end = calcaneal point nearest to the axis at 6-12 mm inferior-posterior from it.
+    st_c, st_v = np.asarray(a.joint("subtalar").position_G), np.asarray(a.joint("subtalar").axis_G)
+    d_axis = lambda v: np.linalg.norm((v - st_c) - np.outer((v - st_c) @ st_v, st_v), axis=1)
+    from scipy.spatial import cKDTree
+    foot_tree = cKDTree(foot.v)
+    faces_calc = lambda v: (foot_tree.query(v)[0] < 0.005) & (v[:, 2] > tal.centre[2])
+    cand = tal.v[faces_calc(tal.v)]
+    tal_canal = cand[np.argmin(d_axis(cand))]
+    near = lambda v: ((np.linalg.norm(v - tal_canal, axis=1) >= 0.006) & (np.linalg.norm(v - tal_canal, axis=1) <= 0.012)
+                      & (v[:, 2] > tal_canal[2]))
+    cand = foot.v[near(foot.v)]
+    itcl_ins = cand[np.argmin(d_axis(cand))]
+    tal_sulcus = tal_canal
     nav = lambda v: (v[:, 1] >= tal.hi[1] - 0.004) & (v[:, 1] <= tal.hi[1] + 0.02)
     nav_dors = foot.extreme(-Z + 0.3 * X, lambda v: nav(v) & (v[:, 0] >= tal.centre[0] - 0.005))
     nav_tub = foot.extreme(X - 0.2 * Z, nav)                                      # navicular tuberosity
@@ -127,18 +158,24 @@ def place(anatomy: Anatomy | None = None) -> list[Placement]:
           f"origin: malleolar (digital) fossa on the posteromedial lateral malleolus; insertion: posterior talar "
           f"process / lateral tubercle (most posterior talus point) ({GOLANO})"),
         P("CFL", "calcaneofibular ligament", "fibula", lm_ant_low, "foot", cfl_ins,
-          f"origin: anterior part of the lateral malleolar tip, below the ATaFL; insertion: lateral calcaneal wall "
-          f"posterosuperior to the peroneal trochlea: nearest lateral-wall point >= 8 mm posterior and >= 12 mm inferior "
-          f"to the tip ({GOLANO})"),
+          f"origin: lower anterior border of the lateral malleolus, ~6 mm above its tip, below the ATaFL ({GOLANO}); "
+          f"insertion: lateral calcaneal wall posterosuperior to the peroneal trochlea, nearest lateral-wall point to a "
+          f"target {CFL_LENGTH_M * 1e3:.0f} mm from the origin running posteroinferiorly at {CFL_ANGLE_DEG:.0f} deg to the "
+          f"fibular long axis (Edama et al. 2017, J Foot Ankle Res 10:62: 20-59 deg, modal class 40-49 deg; Burks & "
+          f"Morgan 1994, Am J Sports Med 22:72-77)"),
         P("LTaCL", "lateral talocalcaneal ligament", "talus", tal_lat_proc, "foot", ltacl_ins,
-          f"origin: lateral process of the talus; insertion: lateral calcaneal surface anteroinferior to it, "
-          f"deep and parallel to the CFL ({GOLANO})"),
+          f"origin: lateral process of the talus; insertion: lateral calcaneal surface posteroinferior to it, the "
+          f"nearest lateral calcaneal point 12 mm along the CFL direction (parallel, deep and anterior to the CFL) "
+          f"({GOLANO})"),
         P("ATCL", "anterior talocalcaneal ligament", "talus", tal_neck_inf, "foot", atcl_ins,
-          f"origin: inferolateral talar neck; insertion: dorsal calcaneus at the anterior sinus tarsi, nearest "
-          f"calcaneal surface ({GOLANO})"),
+          f"origin: inferior talar neck (roof of the sinus tarsi, lowest talus point at 55-80 % of its length); "
+          f"insertion: dorsal calcaneus at the anterior sinus tarsi, nearest calcaneal point to a target 6 mm lateral, "
+          f"3 mm anterior and 8 mm inferior of the origin, so that the fibres run superomedially as in the cervical "
+          f"region of the sinus tarsi (Sarrafian's Anatomy of the Foot and Ankle, 3rd ed., ch. 4; {GOLANO})"),
         P("ITCL", "interosseous talocalcaneal ligament", "talus", tal_sulcus, "foot", itcl_ins,
-          f"origin: sulcus tali between the posterior and middle facets; insertion: opposite sulcus calcanei "
-          f"(nearest calcaneal surface) ({GOLANO})"),
+          f"ligament of the tarsal canal, which the subtalar axis traverses (Sarrafian ch. 4 and 10): origin = talus "
+          f"point nearest to the model's subtalar axis among inferior talar points facing the calcaneus (sulcus tali); "
+          f"insertion = calcaneal point nearest to the axis 6-12 mm inferior of it (sulcus calcanei) ({GOLANO})"),
         P("TaNL", "dorsal talonavicular ligament", "talus", tal_neck_dors, "foot", nav_dors,
           f"origin: dorsal talar neck; insertion: dorsal navicular (navicular is part of the foot mesh) ({GOLANO})"),
         P("TiNL", "tibionavicular ligament (deltoid, superficial)", "tibia", mm_ant, "foot", nav_tub,
@@ -150,8 +187,8 @@ def place(anatomy: Anatomy | None = None) -> list[Placement]:
         P("ATiTL", "anterior tibiotalar ligament (deltoid, deep)", "tibia", mm_ant, "talus", tal_neck_med,
           f"origin: anterior colliculus of the medial malleolus; insertion: medial talar neck ({GOLANO})"),
         P("PTiTL", "posterior tibiotalar ligament (deltoid, deep)", "tibia", mm_post, "talus", tal_post_med,
-          f"origin: posterior colliculus / intercollicular groove of the medial malleolus; insertion: "
-          f"posteromedial talar tubercle ({GOLANO})"),
+          f"origin: posterior colliculus of the medial malleolus (most posterior point of the malleolus proper: distal "
+          f"10 mm of the tibia, x >= 12 mm); insertion: posteromedial talar tubercle ({GOLANO})"),
     ]
 
 
