@@ -176,7 +176,7 @@ class FaultSpec:
     dropout: tuple[float, float] | None = None
     stuck: tuple[float, str, int] | None = None
     noise_scale: float = 0.0
-    length_noise_m: float = 2e-5
+    length_noise_m: float = 1e-5
     force_noise_N: float = 1.0
     latency: float = 0.0
     saturation_N: float | None = None

@@ -359,7 +359,7 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
     iterations = settings.iterations if settings.controller == "ilic" else 1
     t0 = driver.now()
     m0 = driver.read_sensors()
-    theta_start = platform.forward_kinematics(m0.lengths, theta0=pd.theta[0])
+    theta_start = platform.forward_kinematics(m0.lengths, theta0=pd.theta[0], residual_tol=1e-3)
     ctrl.reset(theta_start)
     safety.prime(m0.forces)
     F_last = np.asarray(m0.forces, float).copy()

@@ -48,12 +48,13 @@ class SafetyLimits:
     theta_max: np.ndarray = field(default_factory=lambda: np.radians([45.0, 30.0, 45.0]))
     tracking_error_max: float = math.radians(25.0)
     moment_max: float = 40.0                 # N m, generalised interaction moment
-    force_error_max: float = 150.0           # N
+    force_error_max: float = 30.0            # N (the inner loop tracks within a few N)
     saturation_time: float = 0.1             # s
     sensor_timeout: float = 0.05             # s
     stuck_samples: int = 25
     stuck_expected_change: float = 1e-5      # m (lengths) over the window
     stuck_force_change: float = 2.0          # N (other load cells) over the window
+    velocity_cutoff_hz: float = 5.0          # the rate limits act on motion, not on sensor noise
 
     def __post_init__(self):
         for name in ("length_min", "length_max", "theta_min", "theta_max"):
@@ -104,6 +105,8 @@ class SafetyMonitor:
         self._sat_since: float | None = None
         self._last_cmd: np.ndarray | None = None
         self._n = n
+        self._w = None
+        self._alpha = math.exp(-2 * math.pi * limits.velocity_cutoff_hz * self.period)
 
     def _event(self, t, kind, reason) -> SafetyEvent:
         ev = SafetyEvent(float(t), kind, reason)
@@ -172,7 +175,9 @@ class SafetyMonitor:
             return self._event(now, "tracking", f"orientation {'xyz'[i]} is {math.degrees(err[i]):+.1f} deg from the plan, "
                                                 f"more than {math.degrees(lim.tracking_error_max):.1f} deg "
                                                 f"(patient resisting or motion blocked)")
-        w = np.asarray(theta_dot, float)
+        w_in = np.asarray(theta_dot, float)
+        self._w = w_in.copy() if self._w is None else self._alpha * self._w + (1 - self._alpha) * w_in
+        w = self._w
         i = int(np.argmax(np.abs(w)))
         if abs(w[i]) > lim.omega_max:
             return self._event(now, "velocity", f"orientation rate {'xyz'[i]} = {w[i]:+.2f} rad/s exceeds {lim.omega_max:.2f} rad/s")

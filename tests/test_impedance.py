@@ -62,7 +62,10 @@ class CompliantPlatformPlant:
         k = self.k.copy()
         if theta[0] < 0:
             k[0] = self.k_df
-        return -k * theta - self.b * omega
+        # ligaments stiffen exponentially towards the end of the range (beyond 20 deg)
+        over = np.maximum(np.abs(theta) - 0.35, 0.0)
+        end = 5.0 * np.expm1(over / 0.05) * np.sign(theta)
+        return -k * theta - end - self.b * omega
 
     def reset(self, theta=(0.0, 0.0, 0.0), vertical_force=-150.0):
         self._cache = None
