@@ -44,10 +44,12 @@ ligament_rest_length:
   rule: range_end
   end_range_strain: 0.10
   natural_range_deg: {ankle: [-25.0, 41.0], subtalar: [-10.0, 20.0]}
-  source: "assumed: each ligament is taut only near the end of the natural range: l0 = L_max / (1 + 0.06),
+  source: "assumed: each ligament is taut only near the end of the natural range: l0 = L_max / (1 + end_range_strain),
     L_max = its longest length over the natural range, the region inside the ellipse arcs through the four
     single-joint limits: ankle DF 25 / PF 41 deg (thesis Table 3.1 means 24.7 / 40.9 deg, Siegler et al.);
     subtalar eversion 10 / inversion 20 deg (the classic 2:1 inversion:eversion subtalar range, AAOS joint
-    motion values as in Norkin & White, Measurement of Joint Motion).
+    motion values as in Norkin & White, Measurement of Joint Motion). end_range_strain 0.10: assumed,
+    of the order of the end-of-range ligament strains of in-vivo/cadaver studies (ATFL ~28 % elongation from
+    neutral to full PF, de Asla et al. 2009, i.e. well into the toe region at the range end).
     rule 'neutral_prestrain' uses each ligament's 'prestrain' from attachments.yaml instead; a ligament's
     'rest_length_m' overrides both."
