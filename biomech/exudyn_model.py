@@ -277,13 +277,16 @@ class ExudynFoot:
             anatomy = load_default_anatomy(side=model.side, knee_angle=model.constants.knee_angle)
         self.anatomy = anatomy
 
+        self.graphics = {}  # bone -> Exudyn graphics data (body frame), kept for inspection
+
         def mesh_graphics(bones, origin_G, color):
             if anatomy is None:
                 return []
             out = []
             for bone in bones:
                 mesh = anatomy.mesh_G(bone)
-                out.append(gfx.FromPointsAndTrigs(np.asarray(mesh.vertices) - origin_G, np.asarray(mesh.faces), color))
+                self.graphics[bone] = gfx.FromPointsAndTrigs(np.asarray(mesh.vertices) - origin_G, np.asarray(mesh.faces), color)
+                out.append(self.graphics[bone])
             return out
 
         self.ground = mbs.CreateGround(graphicsDataList=mesh_graphics(("tibia", "fibula"), np.zeros(3), SHANK_COLOR))
