@@ -234,15 +234,29 @@ class CascadeController:
             raise AnkleRehabError(f"CascadeController: inner timing T = {timing.T:g} s differs from "
                                   f"ImpedanceParams.inner_period = {outer.params.inner_period:g} s")
         self.inner = MimoForceController(hardware, timing, schedule or thesis_inner_schedule(), M_e0)
+        self._M_e0 = np.array(M_e0, dtype=float)
         self.F_c = np.zeros(4)
         self.last: OuterCommand | None = None
 
     def outer_step(self, lengths, theta_d, theta_dot_d=(0, 0, 0), tau_d=(0, 0, 0), **gains) -> OuterCommand:
         cmd = self.outer.step(lengths, theta_d, theta_dot_d, tau_d, **gains)
-        self.inner.set_configuration(cmd.J, cmd.theta)
+        self._set_inner_gains(cmd.J, cmd.theta)
         self.F_c = cmd.force
         self.last = cmd
         return cmd
+
+    def _set_inner_gains(self, J, theta) -> None:
+        """(7.65) for the pose: one symmetric eigen-decomposition of M_e' = (J^+)^T R M_e0 R^T J^+
+        gives U_m' (its three non-zero directions) and v0 (its null direction) together; the same
+        K as force_control.MimoForceController.set_configuration, at a fraction of the cost."""
+        JpT = J @ np.linalg.inv(J.T @ J)
+        R = rotation_xyz(theta)
+        Mp = JpT @ (R @ self._M_e0 @ R.T) @ JpT.T
+        w, V = np.linalg.eigh(Mp)                  # ascending: w[0] ~ 0 is the null direction
+        W = V[:, [3, 2, 1, 0]]
+        k = self.inner.schedule.gains(w[[3, 2, 1]])
+        self.inner.gains = k
+        self.inner.set_gain_matrix((W * k) @ W.T)
 
     def inner_step(self, F_meas, F_c=None) -> np.ndarray:
         return self.inner.step(self.F_c if F_c is None else F_c, np.asarray(F_meas, float))

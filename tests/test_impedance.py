@@ -315,3 +315,14 @@ class ForceControlledPlant:
             _, F = self.plant.measure()
             self.plant.step_currents(self.inner.step(np.asarray(actuator_forces, float), F))
         return self.measure()
+
+
+def test_fast_inner_gain_matrix_equals_the_ch7_one(robot):
+    plat, dyn = robot
+    c = CascadeController(ImpedanceController(plat, dyn))
+    for th in ([0.0, 0.0, 0.0], [0.3, -0.2, 0.25]):
+        J = plat.jacobian(th)
+        c._set_inner_gains(J, np.array(th))
+        K_fast = c.inner.K.copy()
+        c.inner.set_configuration(J, np.array(th))
+        np.testing.assert_allclose(K_fast, c.inner.K, atol=1e-8)
