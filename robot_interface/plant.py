@@ -1,0 +1,454 @@
+"""The coupled plant in Exudyn: the multibody foot (biomech.exudyn_model) strapped to the end
+effector (EE) of the 4-link U-P-S platform, driven by four force-controlled linear actuators.
+
+Frames: everything in the anatomical frame G (origin at the ACTUAL ankle centre, axes of the robot
+base frame; docs/design.md). The robot's nominal centre of rotation A (platform data ``centre``) is
+where the robot believes the ankle is; the real ankle sits at A + ``ankle_offset_m`` (thesis 6.1.3,
+8.4.2), so a robot point x_R maps to x_G = x_R - A - ankle_offset.
+
+Model:
+- EE: rigid body (mass, COM, inertia from data/platform.yaml ``dynamics``), free in 6 DOF.
+- Actuator i: the rod coordinate s_i (distance from the U-joint B_i to the load-cell end, m) with the
+  reflected inertia of Table C.1 (m_a1 + m_a2 = motor, screw and rod reflected to the rod), the
+  reflected viscous damping b_a1 + b_a2, rod friction (7.67) F_f sat(eta s_dot), gravity on the rod
+  mass along the link, and the commanded force F_act (pushes the rod out). Belt compliance is not
+  modelled (rigid belt).
+- Load cell i: spring-damper k_f, b_f between the rod end (s_i) and the S-joint P_i on the EE; force
+  F_cell = k_f (s_i - l_i) + b_f (s_i' - l_i'), compression positive (spec ch3 10 #24), acting on the
+  EE along the link unit vector from B_i to P_i, and back on the rod. l_i = |P_i - B_i|.
+  The actuator + load-cell part is one ObjectGenericODE2 on the EE node and the 4 rod coordinates;
+  its force user function is one casadi Function (exact kinematics of the EE node coordinates).
+- Strap: 6-DOF bushing (CreateRigidBodySpringDamper) between the foot and the EE at the interaction
+  point x_E; stiffness and damping are parameters (>0 required).
+- Gravity ``gravity_G`` on foot, talus, EE and rods (seated posture: a parameter).
+
+API: ``CoupledPlant(config).simulate(controller, duration, control_period) -> PlantLog`` and the
+stepping interface ``reset()`` / ``step(actuator_forces) -> measurements`` (one control period each);
+``simulate`` is built on ``step``, so both behave the same. A controller (or a ``step`` call) that
+gives NaN, wrong shapes or raises, a rod past its stroke limits, or a failing solver is a logged
+safe stop (``log.safety_events``), never a silent wrong number.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from anklerehab.errors import AnkleRehabError, SolverError
+from biomech import kinematics
+from biomech.exudyn_model import ExudynFoot
+from robot_interface.actuators import load_actuator_data
+from robot_interface.platform import default_platform
+
+EE_COLOR = [0.3, 0.5, 0.8, 0.6]
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Parameters of the coupled plant (SI). ``None`` = from the data files / the model."""
+
+    bushing_stiffness: tuple = (5.0e4, 5.0e4, 5.0e4, 500.0, 500.0, 500.0)  # N/m (x3), N m/rad (x3) [assumed strap]
+    bushing_damping: tuple = (50.0, 50.0, 50.0, 0.5, 0.5, 0.5)  # N s/m, N m s/rad [assumed]
+    ankle_offset_m: tuple = (0.0, 0.0, 0.0)  # actual ankle centre - robot's nominal centre (robot axes)
+    gravity_G: tuple | None = None  # default: data/platform.yaml dynamics.gravity (shank vertical, +z down)
+    q0: tuple = (0.0, 0.0)  # initial joint angles of the foot (rad); EE follows through the strap
+    step: float = 1e-3  # integration step (s)
+    friction: bool = True  # rod friction (7.67) with data/actuators.yaml friction values
+    user_functions: str = "symbolic"  # foot element user functions (see biomech.exudyn_model)
+    platform_file: str | None = None
+    actuator_file: str | None = None
+    side: str = "right"
+
+    def validated(self) -> "PlantConfig":
+        k = np.asarray(self.bushing_stiffness, float)
+        d = np.asarray(self.bushing_damping, float)
+        if k.shape != (6,) or not np.all(np.isfinite(k)) or np.any(k <= 0):
+            raise AnkleRehabError(f"bushing_stiffness = {self.bushing_stiffness!r}: need 6 finite values > 0 "
+                                  "(N/m x3, N m/rad x3); a zero or negative strap stiffness leaves the foot unattached")
+        if d.shape != (6,) or not np.all(np.isfinite(d)) or np.any(d < 0):
+            raise AnkleRehabError(f"bushing_damping = {self.bushing_damping!r}: need 6 finite values >= 0")
+        off = np.asarray(self.ankle_offset_m, float)
+        if off.shape != (3,) or not np.all(np.isfinite(off)) or np.max(np.abs(off)) > 0.05:
+            raise AnkleRehabError(f"ankle_offset_m = {self.ankle_offset_m!r}: need 3 finite values within +-0.05 m")
+        if self.gravity_G is not None:
+            g = np.asarray(self.gravity_G, float)
+            if g.shape != (3,) or not np.all(np.isfinite(g)) or np.linalg.norm(g) > 20:
+                raise AnkleRehabError(f"gravity_G = {self.gravity_G!r}: need 3 finite values, |g| <= 20 m/s^2")
+        if not (np.isfinite(self.step) and 1e-5 <= self.step <= 5e-3):
+            raise AnkleRehabError(f"step = {self.step!r} s: allowed [1e-5, 5e-3] s")
+        return self
+
+    def replace(self, **changes) -> "PlantConfig":
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass
+class PlantLog:
+    """Plain-data record of a run (one row per control period; SI units, radians)."""
+
+    time: np.ndarray
+    ee_euler_xyz: np.ndarray  # (n, 3) EE XYZ Euler angles in the robot/G axes
+    foot_euler_xyz: np.ndarray  # (n, 3) foot XYZ Euler angles
+    foot_q: np.ndarray  # (n, 2) joint angles theta_a, theta_s
+    actuator_length: np.ndarray  # (n, 4) rod coordinate s_i (potentiometer), m
+    actuator_velocity: np.ndarray  # (n, 4) m/s
+    force_command: np.ndarray  # (n, 4) N, as applied (after saturation)
+    load_cell_force: np.ndarray  # (n, 4) N, compression positive
+    ligament_tension: np.ndarray  # (n, n_lig) N
+    muscle_force: np.ndarray  # (n, n_mus) N
+    interaction_wrench: np.ndarray  # (n, 6) [F; M about x_E] the EE applies to the foot, in G
+    ligament_names: tuple = ()
+    muscle_names: tuple = ()
+    safety_events: list = field(default_factory=list)
+    stopped: bool = False
+
+    def to_dict(self) -> dict:
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+
+MEASUREMENT_KEYS = ("time", "actuator_length", "actuator_velocity", "load_cell_force", "ee_euler_xyz",
+                    "foot_euler_xyz", "foot_q", "interaction_wrench")
+
+
+class CoupledPlant:
+    """The coupled foot + platform plant (module docstring)."""
+
+    def __init__(self, config: PlantConfig | None = None, model=None):
+        from biomech.model import build_default_model
+
+        self.config = (config or PlantConfig()).validated()
+        self.model = model if model is not None else build_default_model(side=self.config.side)
+        self.platform_data, self.platform = default_platform(self.config.platform_file)
+        if self.platform_data.dynamics is None:
+            raise AnkleRehabError(f"{self.platform_data.path}: section 'dynamics' is needed for the plant")
+        self.actuator_data = load_actuator_data(self.config.actuator_file)
+        g = self.platform_data.geometry
+        if g.n_links != 4:
+            raise AnkleRehabError(f"platform has {g.n_links} links; the plant models the 4-link design")
+        self.n = g.n_links
+        self.nominal_centre_R = np.asarray(g.centre, float)
+        self.offset = np.asarray(self.config.ankle_offset_m, float)
+        shift = self.nominal_centre_R + self.offset  # robot frame -> G
+        self.B_G = np.asarray(g.base_points, float) - shift
+        self.P_G0 = np.asarray(g.platform_points, float) - shift
+        dyn = self.platform_data.dynamics
+        self.gravity_G = np.asarray(dyn.gravity if self.config.gravity_G is None else self.config.gravity_G, float)
+        self.ee_com_G0 = np.asarray(dyn.ee_com_from_centre, float) - self.offset
+        hw = self.actuator_data.hardware
+        self.m_rod = float(hw.m_a)  # reflected actuator mass (7.68), kg
+        self.b_rod = float(hw.b_a1 + hw.b_a2)  # reflected viscous damping, N s/m
+        self.m_r = float(hw.m_r)  # physical rod mass (gravity), kg
+        self.k_f, self.b_f = float(hw.k_f), float(hw.b_f)
+        fr = self.actuator_data.friction
+        self.F_fric, self.eta = (float(fr.F_max), float(fr.eta)) if self.config.friction else (0.0, 0.0)
+        self.force_max = float(g.force_max)
+        self.length_min, self.length_max = np.asarray(g.length_min, float), np.asarray(g.length_max, float)
+        self._build_coupling()
+        self.mbs = None
+        self.stopped = False
+
+    # ---- casadi model of the actuator/load-cell coupling ---------------------------------------
+    def _build_coupling(self) -> None:
+        q = ca.SX.sym("q", 10)  # EE node [u (3), Rxyz angles (3)], rod displacements (4)
+        qd = ca.SX.sym("qd", 10)
+        F_act = ca.SX.sym("F_act", 4)
+        u, th, s = q[0:3], q[3:6], q[6:10] + ca.DM(self._rod_ref())
+        R = kinematics.rot_x(th[0]) @ kinematics.rot_y(th[1]) @ kinematics.rot_z(th[2])  # Exudyn Rxyz
+        x_com = ca.DM(self.ee_com_G0) + u
+        l, Lhat = [], []
+        for i in range(self.n):
+            P = x_com + R @ ca.DM(self.P_G0[i] - self.ee_com_G0)
+            d = P - ca.DM(self.B_G[i])
+            l.append(ca.norm_2(d))
+            Lhat.append(d / l[-1])
+        l = ca.vertcat(*l)
+        J_l = ca.jacobian(l, q[0:6])  # dl/dq_EE
+        l_dot = J_l @ qd[0:6]
+        s_dot = qd[6:10]
+        F_cell = self.k_f * (s - l) + self.b_f * (s_dot - l_dot)  # compression positive
+        g = ca.DM(self.gravity_G)
+        F_grav = ca.vertcat(*[self.m_r * ca.dot(g, Lhat[i]) for i in range(self.n)])
+        F_fric = self.F_fric * ca.fmin(ca.fmax(self.eta * s_dot, -1.0), 1.0)
+        f_EE = J_l.T @ F_cell  # virtual power of F_cell along the link at P_i
+        f_rod = F_act - F_cell - self.b_rod * s_dot - F_fric + F_grav
+        f = ca.vertcat(f_EE, f_rod)
+        self.f_coupling = ca.Function("plant_coupling", [q, qd, F_act], [f], ["q", "qd", "F_act"], ["f"])
+        self.f_jac = ca.Function("plant_coupling_jac", [q, qd, F_act], [ca.jacobian(f, q), ca.jacobian(f, qd)])
+        self.f_signals = ca.Function("plant_signals", [q, qd], [l, l_dot, F_cell, F_fric], ["q", "qd"],
+                                     ["l", "l_dot", "F_cell", "F_fric"])
+
+    def _rod_ref(self) -> np.ndarray:
+        return np.linalg.norm(self.P_G0 - self.B_G, axis=1)
+
+    # ---- building / resetting --------------------------------------------------------------
+    def reset(self, q0=None, control_period: float = 1e-3) -> dict:
+        """Build the system at rest at foot pose q0 (default config.q0) and return the measurements."""
+        import exudyn as exu
+        from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2
+        from exudyn.utilities import RigidBodyInertia
+
+        cfg = self.config
+        steps = control_period / cfg.step
+        if not (np.isfinite(control_period) and control_period >= cfg.step and abs(steps - round(steps)) < 1e-9):
+            raise AnkleRehabError(f"control_period = {control_period!r} s: must be a positive multiple of the "
+                                  f"integration step {cfg.step} s")
+        self.control_period = float(control_period)
+        self.steps_per_period = int(round(steps))
+        q0 = self.model.check_pose(cfg.q0 if q0 is None else q0, "plant initial pose q0")
+        self.exu = exu
+        self.SC = exu.SystemContainer()
+        mbs = self.mbs = self.SC.AddSystem()
+        self.foot = ExudynFoot(self.model, q0=q0, gravity_G=self.gravity_G, user_functions=cfg.user_functions,
+                               graphics=False, mbs=mbs)
+        axes = self.model.axes
+        R0 = np.asarray(ca.DM(axes.R_G_foot(q0)))
+        x_com0 = np.asarray(ca.DM(axes.transform_point_foot(q0, self.ee_com_G0))).ravel()
+        dyn = self.platform_data.dynamics
+        self.ee = mbs.CreateRigidBody(
+            inertia=RigidBodyInertia(mass=float(dyn.ee_mass), inertiaTensor=np.asarray(dyn.ee_inertia_com, float),
+                                     com=[0, 0, 0], inertiaTensorAtCOM=True),
+            referencePosition=list(self.ee_com_G0), referenceRotationMatrix=np.eye(3),
+            initialDisplacement=list(x_com0 - self.ee_com_G0), initialRotationMatrix=R0,
+            gravity=list(self.gravity_G), nodeType=exu.NodeType.RotationRxyz)
+        self.ee_node = mbs.GetObject(self.ee)["nodeNumber"]
+        # Rod coordinates start with the load cells unloaded at the initial EE pose.
+        ee_q0 = np.r_[x_com0 - self.ee_com_G0, kinematics.euler_xyz_from_R_np(R0), np.zeros(4)]
+        l0 = np.asarray(self.f_signals(ee_q0, np.zeros(10))[0]).ravel()
+        self.rod_node = mbs.AddNode(NodeGenericODE2(numberOfODE2Coordinates=4, referenceCoordinates=list(self._rod_ref()),
+                                                    initialCoordinates=list(l0 - self._rod_ref()),
+                                                    initialCoordinates_t=[0.0] * 4))
+        self._F_cmd = np.zeros(4)
+        f_coupling, f_jac = self.f_coupling, self.f_jac
+
+        def force_uf(mbs_, t, itemNumber, q, q_t):
+            return np.asarray(f_coupling(q, q_t, self._F_cmd)).ravel()
+
+        def jac_uf(mbs_, t, itemNumber, q, q_t, fODE2, fODE2_t):
+            Jq, Jqd = f_jac(q, q_t, self._F_cmd)
+            return -(fODE2 * np.asarray(Jq) + fODE2_t * np.asarray(Jqd))
+
+        M = np.zeros((10, 10))
+        M[6:, 6:] = np.eye(4) * self.m_rod
+        self.coupling = mbs.AddObject(ObjectGenericODE2(nodeNumbers=[self.ee_node, self.rod_node], massMatrix=M,
+                                                        forceUserFunction=force_uf, jacobianUserFunction=jac_uf,
+                                                        stiffnessMatrix=np.zeros((10, 10)), dampingMatrix=np.zeros((10, 10))))
+        k = np.diag(np.asarray(cfg.bushing_stiffness, float))
+        d = np.diag(np.asarray(cfg.bushing_damping, float))
+        x_E0 = np.asarray(self.model.x_E0, float)
+        self.strap = mbs.CreateRigidBodySpringDamper(itemNumbers=[self.foot.foot, self.ee],
+                                                     localPosition0=list(x_E0 - self.foot.foot_ref_G),
+                                                     localPosition1=list(x_E0 - self.ee_com_G0),
+                                                     stiffness=k, damping=d, useGlobalFrame=True)
+        mbs.SetPreStepUserFunction(self.foot.pre_step)
+        mbs.Assemble()
+        s = exu.SimulationSettings()
+        s.timeIntegration.numberOfSteps = self.steps_per_period
+        s.timeIntegration.startTime = 0.0
+        s.timeIntegration.endTime = self.control_period
+        s.timeIntegration.verboseMode = 0
+        s.timeIntegration.generalizedAlpha.spectralRadius = 0.8
+        s.timeIntegration.newton.useModifiedNewton = True
+        s.solutionSettings.writeSolutionToFile = False
+        s.solutionSettings.sensorsWritePeriod = 1e9
+        s.displayStatistics = False
+        s.displayComputationTime = False
+        self.settings = s
+        self.solver = exu.MainSolverImplicitSecondOrder()
+        self.solver.InitializeSolver(mbs, s)
+        self.time = 0.0
+        self.foot.reset_time(0.0)
+        self.stopped = False
+        self.stop_reason = None
+        self.safety_events = []
+        return self.measurements()
+
+    # ---- measurements ------------------------------------------------------------------------
+    def _ee_coordinates(self):
+        get = self.mbs.systemData
+        out = self.exu.OutputVariableType
+        q = np.r_[np.asarray(self.mbs.GetNodeOutput(self.ee_node, out.Coordinates)),
+                  np.asarray(self.mbs.GetNodeOutput(self.rod_node, out.Coordinates))]
+        qd = np.r_[np.asarray(self.mbs.GetNodeOutput(self.ee_node, out.Coordinates_t)),
+                   np.asarray(self.mbs.GetNodeOutput(self.rod_node, out.Coordinates_t))]
+        del get
+        return q, qd
+
+    def interaction_wrench(self) -> np.ndarray:
+        """[F; M about x_E] that the EE applies to the foot through the strap, in G."""
+        out = self.exu.OutputVariableType
+        F = np.asarray(self.mbs.GetObjectOutput(self.strap, out.ForceLocal))
+        M = np.asarray(self.mbs.GetObjectOutput(self.strap, out.TorqueLocal))
+        return np.r_[F, M]  # useGlobalFrame=True: joint frame = G; force on body 0 (the foot)
+
+    def measurements(self) -> dict:
+        q, qd = self._ee_coordinates()
+        l, l_dot, F_cell, _ = (np.asarray(v).ravel() for v in self.f_signals(q, qd))
+        s = q[6:] + self._rod_ref()
+        R_ee = np.asarray(self.mbs.GetNodeOutput(self.ee_node, self.exu.OutputVariableType.RotationMatrix)).reshape(3, 3)
+        R_foot = self.foot.foot_rotation()
+        return {
+            "time": self.time,
+            "actuator_length": s,
+            "actuator_velocity": qd[6:].copy(),
+            "load_cell_force": F_cell,
+            "ee_euler_xyz": kinematics.euler_xyz_from_R_np(R_ee),
+            "foot_euler_xyz": kinematics.euler_xyz_from_R_np(R_foot),
+            "foot_q": self.model.axes.joint_angles(R_foot),
+            "interaction_wrench": self.interaction_wrench(),
+            "stopped": self.stopped,
+        }
+
+    def element_forces(self) -> np.ndarray:
+        return self.foot.element_forces()
+
+    # ---- safety -------------------------------------------------------------------------------
+    def _safe_stop(self, kind: str, reason: str) -> None:
+        self.safety_events.append({"time": float(self.time), "kind": kind, "reason": reason, "action": "safe stop"})
+        self.stopped = True
+        self.stop_reason = reason
+        self._F_cmd[:] = 0.0
+
+    def _check_command(self, forces):
+        try:
+            F = np.asarray(forces, dtype=float)
+        except (TypeError, ValueError):
+            return None, f"actuator forces {forces!r} are not numeric"
+        if F.shape != (self.n,):
+            return None, f"actuator forces have shape {F.shape}, expected ({self.n},)"
+        if not np.all(np.isfinite(F)):
+            return None, f"actuator forces {F.tolist()} are not finite"
+        return F, None
+
+    # ---- stepping -----------------------------------------------------------------------------
+    def step(self, actuator_forces) -> dict:
+        """Apply ``actuator_forces`` (4,) N (held, zero-order) for one control period; return the
+        measurements at its end. A bad command or a rod past its stroke is a safe stop (logged in
+        ``safety_events``, forces zero); stepping a stopped plant raises AnkleRehabError."""
+        if self.mbs is None:
+            raise AnkleRehabError("plant.step called before plant.reset()")
+        if self.stopped:
+            raise AnkleRehabError(f"plant is in a safe stop ({self.stop_reason}); call reset()")
+        F, problem = self._check_command(actuator_forces)
+        if problem:
+            self._safe_stop("bad command", problem)
+            return self.measurements()
+        over = np.abs(F) > self.force_max
+        if np.any(over):
+            self.safety_events.append({"time": float(self.time), "kind": "force limit",
+                                       "reason": f"actuators {np.flatnonzero(over) + 1} commanded beyond "
+                                                 f"+-{self.force_max:g} N", "action": "saturated"})
+            F = np.clip(F, -self.force_max, self.force_max)
+        self._F_cmd[:] = F
+        s = self.settings
+        s.timeIntegration.startTime = self.time
+        s.timeIntegration.endTime = self.time + self.control_period
+        try:
+            self.solver.InitializeSolverInitialConditions(self.mbs, s)
+            ok = self.solver.SolveSteps(self.mbs, s)
+        except Exception as exc:  # Exudyn raises on Newton failure / user function errors
+            self._safe_stop("solver", f"Exudyn step failed at t = {self.time:.4f} s: {exc}")
+            return self.measurements()
+        if ok is False:
+            self._safe_stop("solver", f"Exudyn step did not converge at t = {self.time:.4f} s")
+            return self.measurements()
+        state = self.mbs.systemData.GetSystemState()
+        self.mbs.systemData.SetSystemState(systemStateList=state, configuration=self.exu.ConfigurationType.Initial)
+        self.time = float(s.timeIntegration.endTime)
+        self.foot.commit_states(self.time)
+        meas = self.measurements()
+        s_rod = meas["actuator_length"]
+        bad = np.flatnonzero((s_rod < self.length_min) | (s_rod > self.length_max))
+        if bad.size:
+            i = int(bad[0])
+            self._safe_stop("stroke limit", f"actuator {i + 1} length {s_rod[i]:.4f} m is past its stroke limits "
+                                            f"[{self.length_min[i]:.4f}, {self.length_max[i]:.4f}] m")
+            meas["stopped"] = True
+        return meas
+
+    # ---- the simulation API -----------------------------------------------------------------------
+    def simulate(self, controller, duration: float, control_period: float = 1e-3, q0=None) -> PlantLog:
+        """Run ``controller(t, measurements) -> actuator_forces (4,)`` every ``control_period`` s
+        (force held in between) for ``duration`` s from rest at q0."""
+        if not (np.isfinite(duration) and duration > 0):
+            raise AnkleRehabError(f"duration = {duration!r} s: must be > 0")
+        meas = self.reset(q0, control_period)
+        rows = []
+        n_periods = int(round(duration / self.control_period))
+        for _ in range(n_periods):
+            try:
+                command = controller(meas["time"], meas)
+            except Exception as exc:  # a controller bug is a safe stop, not a crash mid-experiment
+                self._safe_stop("controller error", f"controller raised {type(exc).__name__}: {exc}")
+                rows.append(self._row(meas, np.zeros(self.n)))
+                break
+            F, problem = self._check_command(command)
+            if problem:
+                self._safe_stop("bad command", problem)
+                rows.append(self._row(meas, np.zeros(self.n)))
+                break
+            rows.append(self._row(meas, np.clip(F, -self.force_max, self.force_max)))
+            meas = self.step(F)
+            if self.stopped:
+                rows.append(self._row(meas, np.zeros(self.n)))
+                break
+        else:
+            rows.append(self._row(meas, self._F_cmd.copy()))
+        return self._log(rows)
+
+    def _row(self, meas, F):
+        forces = self.element_forces()
+        return (meas, np.asarray(F, float), forces)
+
+    def _log(self, rows) -> PlantLog:
+        n_lig = self.model.n_lig
+
+        def col(key):
+            return np.array([r[0][key] for r in rows])
+
+        return PlantLog(
+            time=col("time"), ee_euler_xyz=col("ee_euler_xyz"), foot_euler_xyz=col("foot_euler_xyz"),
+            foot_q=col("foot_q"), actuator_length=col("actuator_length"), actuator_velocity=col("actuator_velocity"),
+            force_command=np.array([r[1] for r in rows]), load_cell_force=col("load_cell_force"),
+            ligament_tension=np.array([r[2][:n_lig] for r in rows]), muscle_force=np.array([r[2][n_lig:] for r in rows]),
+            interaction_wrench=col("interaction_wrench"), ligament_names=self.model.ligament_names,
+            muscle_names=self.model.muscle_names, safety_events=list(self.safety_events), stopped=self.stopped)
+
+
+# ------------------------------------------------------------------------------------------------
+# a simple joint-space PD (for the CLI, tests and the benchmark)
+# ------------------------------------------------------------------------------------------------
+class JointSpacePD:
+    """F = K_p (l_d(t) - s) - K_d s_dot on each actuator; l_d from the robot's IK about its NOMINAL
+    centre (the robot does not know the ankle offset). ``theta_d(t)`` gives XYZ Euler angles (rad)."""
+
+    def __init__(self, plant: CoupledPlant, theta_d, k_p: float = 2.0e5, k_d: float | None = None):
+        self.plant, self.theta_d = plant, theta_d
+        self.k_p = float(k_p)
+        # critically damped against the reflected actuator mass
+        self.k_d = 2.0 * np.sqrt(self.k_p * plant.m_rod) if k_d is None else float(k_d)
+
+    def desired_lengths(self, t) -> np.ndarray:
+        return self.plant.platform.lengths(self.theta_d(t))
+
+    def __call__(self, t, meas) -> np.ndarray:
+        return self.k_p * (self.desired_lengths(t) - meas["actuator_length"]) - self.k_d * meas["actuator_velocity"]
+
+
+def hold_then_sinusoid(hold: float = 1.0, amplitude_deg=(15.0, 8.0, 0.0), period: float = 4.0):
+    """theta_d(t): neutral for ``hold`` s, then a slow sinusoid (XYZ Euler, rad) starting at zero."""
+    amp = np.deg2rad(np.asarray(amplitude_deg, float))
+
+    def theta_d(t):
+        tt = max(0.0, t - hold)
+        return amp * np.sin(2.0 * np.pi * tt / period)
+
+    return theta_d
+
+
+__all__ = ["PlantConfig", "PlantLog", "CoupledPlant", "JointSpacePD", "hold_then_sinusoid", "MEASUREMENT_KEYS"]
