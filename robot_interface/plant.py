@@ -262,6 +262,7 @@ class CoupledPlant:
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.solver.InitializeSolver(mbs, s)
         self.time = 0.0
+        self._periods = 0  # time = periods * control_period (no drift from summing)
         self.foot.reset_time(0.0)
         self.stopped = False
         self.stop_reason = None
@@ -359,7 +360,8 @@ class CoupledPlant:
             return self.measurements()
         state = self.mbs.systemData.GetSystemState()
         self.mbs.systemData.SetSystemState(systemStateList=state, configuration=self.exu.ConfigurationType.Initial)
-        self.time = float(s.timeIntegration.endTime)
+        self._periods += 1
+        self.time = self._periods * self.control_period
         self.foot.commit_states(self.time)
         meas = self.measurements()
         s_rod = meas["actuator_length"]
