@@ -376,31 +376,81 @@ class CoupledPlant:
     # ---- the simulation API -----------------------------------------------------------------------
     def simulate(self, controller, duration: float, control_period: float = 1e-3, q0=None) -> PlantLog:
         """Run ``controller(t, measurements) -> actuator_forces (4,)`` every ``control_period`` s
-        (force held in between) for ``duration`` s from rest at q0."""
+        (force held in between) for ``duration`` s from rest at q0.
+
+        One continuous Exudyn solve; the controller is called from the pre-step function at the
+        control instants (so the Newton Jacobian is reused across steps, unlike ``step``, which must
+        restart the solver every period). Same checks and safe stops as ``step``."""
         if not (np.isfinite(duration) and duration > 0):
             raise AnkleRehabError(f"duration = {duration!r} s: must be > 0")
         meas = self.reset(q0, control_period)
+        exu, mbs = self.exu, self.mbs
         rows = []
-        n_periods = int(round(duration / self.control_period))
-        for _ in range(n_periods):
+        n_steps = int(round(duration / self.config.step))
+        counter = [0]
+
+        def control_instant(t_state) -> bool:
+            self.time = t_state
+            meas = self.measurements()
+            s_rod = meas["actuator_length"]
+            bad = np.flatnonzero((s_rod < self.length_min) | (s_rod > self.length_max))
+            if bad.size:
+                i = int(bad[0])
+                self._safe_stop("stroke limit", f"actuator {i + 1} length {s_rod[i]:.4f} m is past its stroke limits "
+                                                f"[{self.length_min[i]:.4f}, {self.length_max[i]:.4f}] m")
+                rows.append(self._row(meas, np.zeros(self.n)))
+                return False
             try:
                 command = controller(meas["time"], meas)
             except Exception as exc:  # a controller bug is a safe stop, not a crash mid-experiment
                 self._safe_stop("controller error", f"controller raised {type(exc).__name__}: {exc}")
                 rows.append(self._row(meas, np.zeros(self.n)))
-                break
+                return False
             F, problem = self._check_command(command)
             if problem:
                 self._safe_stop("bad command", problem)
                 rows.append(self._row(meas, np.zeros(self.n)))
-                break
-            rows.append(self._row(meas, np.clip(F, -self.force_max, self.force_max)))
-            meas = self.step(F)
-            if self.stopped:
-                rows.append(self._row(meas, np.zeros(self.n)))
-                break
-        else:
-            rows.append(self._row(meas, self._F_cmd.copy()))
+                return False
+            over = np.abs(F) > self.force_max
+            if np.any(over):
+                self.safety_events.append({"time": float(self.time), "kind": "force limit",
+                                           "reason": f"actuators {np.flatnonzero(over) + 1} commanded beyond "
+                                                     f"+-{self.force_max:g} N", "action": "saturated"})
+                F = np.clip(F, -self.force_max, self.force_max)
+            self._F_cmd[:] = F
+            rows.append(self._row(meas, F))
+            return True
+
+        def pre_step(mbs_, t):
+            k = counter[0]
+            counter[0] += 1
+            t_state = k * self.config.step  # start of the coming step (t is its end)
+            self.foot.commit_states(t_state)
+            if k % self.steps_per_period == 0:
+                return control_instant(t_state)
+            return True
+
+        mbs.SetPreStepUserFunction(pre_step)
+        s = self.settings
+        s.timeIntegration.startTime = 0.0
+        s.timeIntegration.endTime = n_steps * self.config.step
+        s.timeIntegration.numberOfSteps = n_steps
+        try:
+            mbs.SolveDynamic(s, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+        except Exception as exc:
+            if not self.stopped:  # a pre-step stop is not a solver failure
+                self._safe_stop("solver", f"Exudyn solve failed near t = {self.time:.4f} s: {exc}")
+        if not self.stopped:
+            self.time = n_steps * self.config.step
+            self.foot.commit_states(self.time)
+            rows.append(self._row(self.measurements(), self._F_cmd.copy()))
+        # leave the system usable for step(): state as initial conditions, stepping settings back
+        mbs.SetPreStepUserFunction(self.foot.pre_step)
+        state = mbs.systemData.GetSystemState()
+        mbs.systemData.SetSystemState(systemStateList=state, configuration=exu.ConfigurationType.Initial)
+        s.timeIntegration.numberOfSteps = self.steps_per_period
+        self._periods = int(round(self.time / self.control_period))
+        self.solver.InitializeSolver(mbs, s)
         return self._log(rows)
 
     def _row(self, meas, F):
