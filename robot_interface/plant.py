@@ -435,11 +435,14 @@ class CoupledPlant:
         s.timeIntegration.startTime = 0.0
         s.timeIntegration.endTime = n_steps * self.config.step
         s.timeIntegration.numberOfSteps = n_steps
+        exu.SetWriteToConsole(False)  # Exudyn's solver notes would break "--json = one JSON object on stdout"
         try:
             mbs.SolveDynamic(s, solverType=exu.DynamicSolverType.GeneralizedAlpha)
         except Exception as exc:
             if not self.stopped:  # a pre-step stop is not a solver failure
                 self._safe_stop("solver", f"Exudyn solve failed near t = {self.time:.4f} s: {exc}")
+        finally:
+            exu.SetWriteToConsole(True)
         if not self.stopped:
             self.time = n_steps * self.config.step
             self.foot.commit_states(self.time)

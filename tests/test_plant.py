@@ -142,3 +142,23 @@ def test_ankle_offset_changes_geometry():
     geometric = np.asarray(p.f_signals(*p._ee_coordinates())[0]).ravel()
     # pure ankle rotation (theta_s = 0) turns about the real ankle centre: exactly the IK about it
     assert np.allclose(geometric, ik_true, atol=1e-9)
+
+
+def test_cli_simulate_json(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from anklerehab.cli import main_group
+
+    res = CliRunner().invoke(main_group, ["robot", "simulate", "--duration", "0.2", "--hold", "0.1", "--period", "2",
+                                          "--out", str(tmp_path), "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.output)  # exactly one JSON object on stdout
+    assert set(data["rms_tracking_error_deg"]) == {"x", "y", "z"}
+    assert data["peak_actuator_force_N"] > 0 and data["safety_events"] == []
+    for p in data["plots"]:
+        assert (tmp_path / p.split("/")[-1]).stat().st_size > 10_000
+    assert json.loads((tmp_path / "summary.json").read_text())["peak_ligament"] == data["peak_ligament"]
+    res = CliRunner().invoke(main_group, ["robot", "simulate", "--duration", "-1", "--out", str(tmp_path)])
+    assert res.exit_code != 0 and "duration" in str(res.exception)
