@@ -761,6 +761,15 @@ class MimoForceController:
         self._Gk[:] = (1.0 + self.a) * K / self.KtKa
         self._Gp[:] = self.a * K / self.KtKa
 
+    def _load_gain_matrices(self, K, gains, Gc, Gk, Gp) -> None:
+        """set_gain_matrix with (I+K)/KtKa, (1+a)K/KtKa, aK/KtKa already computed (by the
+        generated outer step of impedance.CascadeController): copies only."""
+        self.K = np.array(K)
+        self.gains = np.array(gains).reshape(4)
+        self._Gc[:] = Gc
+        self._Gk[:] = Gk
+        self._Gp[:] = Gp
+
     def reset(self, F_meas=None) -> None:
         self._F_prev[:] = 0.0 if F_meas is None else F_meas
 

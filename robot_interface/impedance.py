@@ -28,6 +28,7 @@ Euler rates; ``f_vert < 0`` compresses the ankle (8.49).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -119,10 +120,59 @@ class OuterCommand:
     J: np.ndarray              # 4 x 3
 
 
+class _DirectCall:
+    """The hot-path call of a :class:`robot_interface.platform.NativeFunction`: inputs written
+    straight into its buffers (matrices through column-major views), one ctypes call, outputs
+    returned as views of its buffers (valid until the next call; callers copy what they keep).
+    Saves the per-call list building, ravel and copy of ``NativeFunction.__call__``."""
+
+    def __init__(self, native):
+        fn = native.fn
+        self.native = native
+        # vectors and scalars: the flat buffer; matrices: an F-ordered 2-D view of it
+        self._in = [b if fn.size_in(i)[1] == 1 else b.reshape(fn.size_in(i), order="F")
+                    for i, b in enumerate(native._in)]
+        self.out = [b if fn.size_out(i)[1] == 1 else b.reshape(fn.size_out(i), order="F")
+                    for i, b in enumerate(native._out)]
+        self._f = native._f
+        self._args = (native._arg, native._res, native._iw, native._w, 0)
+        self._name = fn.name()
+
+    def __call__(self, *args):
+        for buf, a in zip(self._in, args):
+            try:
+                buf[...] = a
+            except ValueError:          # a column or row where the buffer is flat: CasADi accepts both
+                buf[...] = np.reshape(a, buf.shape, order="F")
+        if self._f(*self._args) != 0:
+            raise SolverError(f"{self._name}: native evaluation failed")
+        return self.out
+
+
+def _native_or_none(fn: ca.Function, what: str):
+    """A :class:`_DirectCall` of the generated C code of ``fn``, or None (with a warning) when no C
+    compiler works here: the caller then evaluates the casadi.Function itself (same numbers, slower)."""
+    from robot_interface.platform import NativeFunction
+    try:
+        return _DirectCall(NativeFunction.build(fn))
+    except (SolverError, OSError) as exc:
+        warnings.warn(f"{what}: generated code unavailable ({exc}); falling back to the casadi.Function "
+                      f"(same results, several times slower per step)", RuntimeWarning, stacklevel=3)
+        return None
+
+
+def _casadi_eval(fn: ca.Function, args) -> list[np.ndarray]:
+    # casadi.Function refuses nested int lists (stiffness=[[10, 0, 0], ...]): numpy floats first
+    return [np.asarray(v) for v in fn(*[np.asarray(a, float) for a in args])]
+
+
 class ImpedanceController:
     """The outer loop: FK, rate filter, impedance law (8.46), gravity term (8.45), null-space
     regulation of the vertical force (8.51). Stateful only in (theta, theta_dot) of the previous
-    sample; gains can change per call (variable impedance, safe-stop ramps)."""
+    sample; gains can change per call (variable impedance, safe-stop ramps).
+
+    ``compiled=True`` evaluates the step through generated C code (falls back to the
+    casadi.Function with a warning when there is no C compiler; :attr:`compiled` tells which)."""
 
     def __init__(self, platform: Platform, dynamics: PlatformDynamics | None, params: ImpedanceParams = ImpedanceParams(),
                  centre=None, compiled: bool = False):
@@ -134,16 +184,16 @@ class ImpedanceController:
         self.centre = np.array(platform.geometry.centre if centre is None else centre, dtype=float).reshape(3)
         self.function = self.step_function()
         self._call = self._casadi_call
-        if compiled:
-            from robot_interface.platform import NativeFunction
-            self._native = NativeFunction.build(self.function)
+        self._native = _native_or_none(self.function, "ImpedanceController(compiled=True)") if compiled else None
+        if self._native is not None:
             self._call = self._native
+        self.compiled = self._native is not None
         self.reset()
 
     # ---- the symbolic outer step ----------------------------------------------------------------
-    def step_function(self, name: str = "impedance_outer_step") -> ca.Function:
-        """(l_meas, theta_prev, theta_dot_prev, theta_d, theta_dot_d, tau_d, K, B, f_vert_d, centre,
-        alpha, T) -> (theta, theta_dot, fk_rms, F_c, tau_c, lambda, f_vert, J)."""
+    def _outer_expressions(self):
+        """Symbolic inputs (with names) and the outer step's expressions, shared by
+        :meth:`step_function` and the fused cascade function of :class:`CascadeController`."""
         p = self.params
         kin = self.platform.control_function(n_iter=p.fk_iterations)
         sym = ca.SX.sym
@@ -161,14 +211,22 @@ class ImpedanceController:
         F_min = ca.mtimes(JpT, tau)
         lam = (fv - ca.dot(vz, F_min)) / ca.dot(vz, v0)        # (8.51); v_z^T v0 ~ 1.9 in the workspace
         F = F_min + lam * v0
-        return ca.Function(name, [lm, th_prev, thd_prev, th_d, thd_d, tau_d, K, B, fv, c, alpha, T],
-                           [th, thd, rms, F, tau, lam, ca.dot(vz, F), J],
-                           ["l_meas", "theta_prev", "theta_dot_prev", "theta_d", "theta_dot_d", "tau_d", "K", "B",
-                            "f_vert_d", "centre", "alpha", "T"],
-                           ["theta", "theta_dot", "fk_rms", "F_c", "tau_c", "lambda", "f_vert", "J"])
+        inputs = [lm, th_prev, thd_prev, th_d, thd_d, tau_d, K, B, fv, c, alpha, T]
+        names = ["l_meas", "theta_prev", "theta_dot_prev", "theta_d", "theta_dot_d", "tau_d", "K", "B",
+                 "f_vert_d", "centre", "alpha", "T"]
+        expr = {"theta": th, "theta_dot": thd, "fk_rms": rms, "F_c": F, "tau_c": tau, "lambda": lam,
+                "f_vert": ca.dot(vz, F), "J": J, "J_pinv_T": JpT, "v0": v0}
+        return inputs, names, expr
+
+    def step_function(self, name: str = "impedance_outer_step") -> ca.Function:
+        """(l_meas, theta_prev, theta_dot_prev, theta_d, theta_dot_d, tau_d, K, B, f_vert_d, centre,
+        alpha, T) -> (theta, theta_dot, fk_rms, F_c, tau_c, lambda, f_vert, J)."""
+        inputs, names, e = self._outer_expressions()
+        outs = ["theta", "theta_dot", "fk_rms", "F_c", "tau_c", "lambda", "f_vert", "J"]
+        return ca.Function(name, inputs, [e[k] for k in outs], names, outs)
 
     def _casadi_call(self, *args):
-        return [np.asarray(v) for v in self.function(*args)]
+        return _casadi_eval(self.function, args)
 
     # ---- state ----------------------------------------------------------------------------------
     def reset(self, theta=(0.0, 0.0, 0.0), theta_dot=(0.0, 0.0, 0.0)) -> None:
@@ -187,21 +245,31 @@ class ImpedanceController:
              damping=None, vertical_force=None, max_fk_residual: float = 1e-3) -> OuterCommand:
         """One outer sample from measured lengths (m). Raises SolverError when the forward
         kinematics does not reproduce the lengths within ``max_fk_residual`` (m)."""
+        return self._run(self._call, lengths, theta_d, theta_dot_d, tau_d, stiffness, damping, vertical_force,
+                         max_fk_residual)[0]
+
+    def _run(self, call, lengths, theta_d, theta_dot_d, tau_d, stiffness, damping, vertical_force,
+             max_fk_residual):
+        """Evaluate ``call`` (this step's Function or one with the same inputs and leading outputs),
+        check the FK, advance the state. Returns (OuterCommand, the raw outputs)."""
         p = self.params
         K = p.stiffness if stiffness is None else stiffness
         B = p.damping if damping is None else damping
         fv = p.vertical_force if vertical_force is None else float(vertical_force)
         alpha = p.filter_alpha if self._started else 1.0      # no rate from a single sample
-        out = self._call(np.asarray(lengths, float), self.theta, self.theta_dot, np.asarray(theta_d, float),
-                         np.asarray(theta_dot_d, float), np.asarray(tau_d, float), np.asarray(K, float),
-                         np.asarray(B, float), fv, self.centre, alpha, p.outer_period)
-        th, thd, rms = out[0].ravel(), out[1].ravel(), float(np.ravel(out[2])[0])
-        if not (rms <= max_fk_residual and np.all(np.isfinite(th))):
+        out = call(lengths, self.theta, self.theta_dot, theta_d, theta_dot_d, tau_d, K, B, fv, self.centre,
+                   alpha, p.outer_period)
+        rms = float(out[2].flat[0])
+        th = out[0].reshape(3).copy()
+        # th[0] + th[1] + th[2] is finite iff all three are (cheaper than np.isfinite on the hot path)
+        if not (rms <= max_fk_residual and math.isfinite(th[0] + th[1] + th[2])):
             raise SolverError(f"forward kinematics: RMS length residual {rms:.3g} m > {max_fk_residual:g} m at "
                               f"lengths {np.round(np.asarray(lengths, float), 5).tolist()} m")
+        thd = out[1].reshape(3).copy()
         self.theta, self.theta_dot, self._started = th, thd, True
-        return OuterCommand(th, thd, rms, out[3].ravel(), out[4].ravel(), float(np.ravel(out[5])[0]),
-                            float(np.ravel(out[6])[0]), np.asarray(out[7]).reshape(4, 3))
+        cmd = OuterCommand(th, thd, rms, out[3].reshape(4).copy(), out[4].reshape(3).copy(),
+                           float(out[5].flat[0]), float(out[6].flat[0]), np.array(out[7]).reshape(4, 3))
+        return cmd, out
 
 
 def vertical_force(J: np.ndarray, unit_vectors_z: np.ndarray, F: np.ndarray) -> float:
@@ -218,16 +286,79 @@ def thesis_inner_schedule(scale: float = 0.75) -> GainSchedule:
     return GainSchedule.constant([scale * g for g in (5.0, 15.0, 45.0, 7.0)])
 
 
+#: Jacobi sweeps of the symbolic eigen-decomposition of M_e' (4 x 4): 5 reach machine precision over
+#: the workspace (off-diagonal ~1e-26 relative), one more is margin; the step checks convergence.
+_JACOBI_SWEEPS = 6
+_JACOBI_TOL = 1e-12
+
+
+def _jacobi_eigh_sx(A, sweeps: int = _JACOBI_SWEEPS):
+    """Cyclic Jacobi eigen-decomposition of a symmetric SX matrix (lower triangle read), unrolled
+    for code generation: (eigenvalues list, eigenvectors as columns of a list-of-rows, off-diagonal
+    Frobenius norm left). The rotation angle uses t = 2 a_pq sgn(d) / (|d| + sqrt(d^2 + 4 a_pq^2)),
+    d = a_qq - a_pp, which never divides by a_pq and is 0 when a_pq = d = 0."""
+    n = A.shape[0]
+    a = [[A[max(i, j), min(i, j)] for j in range(n)] for i in range(n)]
+    v = [[ca.SX(1.0 if i == j else 0.0) for j in range(n)] for i in range(n)]
+    for _ in range(sweeps):
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq, d = a[p][q], a[q][q] - a[p][p]
+                den = ca.fabs(d) + ca.sqrt(d * d + 4 * apq * apq)
+                t = ca.if_else(den > 0, ca.if_else(d >= 0, 2.0, -2.0) * apq / ca.if_else(den > 0, den, 1.0), 0.0)
+                c = 1 / ca.sqrt(1 + t * t)
+                s = t * c
+                a_pp, a_qq = a[p][p] - t * apq, a[q][q] + t * apq
+                for r in range(n):
+                    if r not in (p, q):
+                        arp, arq = a[r][p], a[r][q]
+                        a[r][p] = a[p][r] = c * arp - s * arq
+                        a[r][q] = a[q][r] = s * arp + c * arq
+                a[p][p], a[q][q] = a_pp, a_qq
+                a[p][q] = a[q][p] = ca.SX(0.0)
+                for r in range(n):
+                    vrp, vrq = v[r][p], v[r][q]
+                    v[r][p] = c * vrp - s * vrq
+                    v[r][q] = s * vrp + c * vrq
+    off = ca.sqrt(sum(a[i][j] ** 2 for i in range(n) for j in range(n) if i != j))
+    return [a[i][i] for i in range(n)], v, off
+
+
+def _interp_sx(x, breakpoints, values):
+    """np.interp(x, breakpoints, values) (clamped at the ends) as an SX expression."""
+    b, v = [float(z) for z in breakpoints], [float(z) for z in values]
+    y = ca.SX(v[-1])
+    for j in range(len(b) - 2, -1, -1):
+        slope = (v[j + 1] - v[j]) / (b[j + 1] - b[j])
+        y = ca.if_else(x < b[j + 1], slope * (x - b[j]) + v[j], y)
+    return ca.if_else(x <= b[0], v[0], y)
+
+
+def _schedule_sx(schedule: GainSchedule, sigma):
+    """GainSchedule.gains(sigma) symbolically: (k1, k2(sigma_2), k3(sigma_3), k0)."""
+    def k(g, x):
+        return _interp_sx(x, g.breakpoints, g.values) if callable(g) else ca.SX(float(g))
+    return [ca.SX(float(schedule.k1)), k(schedule.k2, sigma[1]), k(schedule.k3, sigma[2]), ca.SX(float(schedule.k0))]
+
+
 class CascadeController:
     """The 3 ms outer impedance loop over the 0.75 ms inner MIMO force loop of Ch 7.
 
     :meth:`outer_step` (every ``outer_period``) returns the force command and re-computes the
     inner gain matrix K(J, R) of (7.65) for the new pose; :meth:`inner_step` (every
-    ``inner_period``) returns the motor currents for the load-cell readings."""
+    ``inner_period``) returns the motor currents for the load-cell readings; :meth:`tick` is one
+    inner period with the outer step run on every ``inner_steps``-th call.
+
+    Fused path (``fused``, default: when the outer controller is compiled): one generated
+    function per outer step does FK, J, impedance, null space *and* (7.65) with the
+    inner loop's matrices (I+K)/KtKa, (1+a)K/KtKa, aK/KtKa — the eigen-decomposition of M_e'
+    by unrolled Jacobi sweeps, the schedule as piecewise-linear expressions. It gives the reference
+    path's numbers (numpy eigh in :meth:`_set_inner_gains`) to ~1e-13; a step whose sweeps did not
+    converge, or a schedule replaced after construction, takes the reference path."""
 
     def __init__(self, outer: ImpedanceController, hardware: ActuatorHardware = ActuatorHardware(),
                  timing: ControllerTiming | None = None, schedule: GainSchedule | None = None,
-                 M_e0=((0.047, 0, 0), (0, 0.045, 0), (0, 0, 0.04))):
+                 M_e0=((0.047, 0, 0), (0, 0.045, 0), (0, 0, 0.04)), fused: bool | None = None):
         self.outer = outer
         timing = timing or ControllerTiming(T=outer.params.inner_period)
         if abs(timing.T - outer.params.inner_period) > 1e-12:
@@ -237,18 +368,72 @@ class CascadeController:
         self._M_e0 = np.array(M_e0, dtype=float)
         self.F_c = np.zeros(4)
         self.last: OuterCommand | None = None
+        self._tick = 0
+        self.fused = outer.compiled if fused is None else bool(fused)
+        self._fused_call = None
+        if self.fused:
+            self._fused_schedule = self.inner.schedule
+            self.function = self.fused_function()
+            if outer.compiled:
+                self._fused_call = _native_or_none(self.function, "CascadeController(fused=True)")
+            if self._fused_call is None:
+                fn = self.function
+                self._fused_call = lambda *args: _casadi_eval(fn, args)
 
-    def outer_step(self, lengths, theta_d, theta_dot_d=(0, 0, 0), tau_d=(0, 0, 0), **gains) -> OuterCommand:
-        cmd = self.outer.step(lengths, theta_d, theta_dot_d, tau_d, **gains)
-        self._set_inner_gains(cmd.J, cmd.theta)
+    def fused_function(self, name: str = "cascade_outer_step") -> ca.Function:
+        """The outer step's Function with the inner loop's gain matrices appended: outputs
+        (theta, theta_dot, fk_rms, F_c, tau_c, lambda, f_vert, J, K_inner, gains, G_c, G_k, G_p,
+        jacobi_off) for the same inputs as :meth:`ImpedanceController.step_function`."""
+        inputs, names, e = self.outer._outer_expressions()
+        JpT = e["J_pinv_T"]
+        R = rotation_xyz(e["theta"])
+        Mp = ca.mtimes([JpT, R, ca.DM(self._M_e0), R.T, JpT.T])       # M_e' of (7.48)
+        w, V, off = _jacobi_eigh_sx(Mp)
+        n = len(w)
+        # rank of each eigenvalue, descending (ties by index): ranks 0-2 the decoupled directions
+        # U_m' of (7.39) in the order sigma_1 > sigma_2 > sigma_3, rank 3 the null direction v0
+        rank = [sum(ca.if_else(w[i] > w[j], 1, 0) for i in range(n) if i != j)
+                + sum(ca.if_else(w[i] == w[j], 1, 0) for i in range(j)) for j in range(n)]
+        sel = [[ca.if_else(rank[j] == r, 1, 0) for r in range(n)] for j in range(n)]
+        sigma = [sum(sel[j][r] * w[j] for j in range(n)) for r in range(3)]
+        k_rank = _schedule_sx(self.inner.schedule, sigma)
+        k = [sum(sel[j][r] * k_rank[r] for r in range(n)) for j in range(n)]
+        K = ca.SX(n, n)
+        for a in range(n):
+            for b in range(a, n):
+                K[a, b] = sum(k[j] * V[a][j] * V[b][j] for j in range(n))
+                K[b, a] = K[a, b]
+        KtKa, pd = self.inner.KtKa, self.inner.a
+        G_c = (ca.SX.eye(n) + K) / KtKa
+        G_k = (1.0 + pd) * K / KtKa
+        G_p = pd * K / KtKa
+        off_rel = off / ca.fmax(ca.sqrt(sum(x * x for x in w)), 1e-300)
+        outs = ["theta", "theta_dot", "fk_rms", "F_c", "tau_c", "lambda", "f_vert", "J"]
+        return ca.Function(name, inputs, [e[x] for x in outs] + [K, ca.vertcat(*k_rank), G_c, G_k, G_p, off_rel],
+                           names, outs + ["K_inner", "gains", "G_c", "G_k", "G_p", "jacobi_off"])
+
+    def outer_step(self, lengths, theta_d, theta_dot_d=(0, 0, 0), tau_d=(0, 0, 0), *, stiffness=None, damping=None,
+                   vertical_force=None, max_fk_residual: float = 1e-3) -> OuterCommand:
+        if self._fused_call is not None and self.inner.schedule is self._fused_schedule:
+            cmd, out = self.outer._run(self._fused_call, lengths, theta_d, theta_dot_d, tau_d, stiffness, damping,
+                                       vertical_force, max_fk_residual)
+            if out[13].flat[0] <= _JACOBI_TOL:
+                self.inner._load_gain_matrices(out[8], out[9], out[10], out[11], out[12])
+            else:
+                self._set_inner_gains(cmd.J, cmd.theta)
+        else:
+            cmd = self.outer.step(lengths, theta_d, theta_dot_d, tau_d, stiffness=stiffness, damping=damping,
+                                  vertical_force=vertical_force, max_fk_residual=max_fk_residual)
+            self._set_inner_gains(cmd.J, cmd.theta)
         self.F_c = cmd.force
         self.last = cmd
         return cmd
 
     def _set_inner_gains(self, J, theta) -> None:
-        """(7.65) for the pose: one symmetric eigen-decomposition of M_e' = (J^+)^T R M_e0 R^T J^+
-        gives U_m' (its three non-zero directions) and v0 (its null direction) together; the same
-        K as force_control.MimoForceController.set_configuration, at a fraction of the cost."""
+        """(7.65) for the pose (reference path): one symmetric eigen-decomposition of M_e' =
+        (J^+)^T R M_e0 R^T J^+ gives U_m' (its three non-zero directions) and v0 (its null direction)
+        together; the same K as force_control.MimoForceController.set_configuration, at a fraction
+        of the cost."""
         JpT = J @ np.linalg.inv(J.T @ J)
         R = rotation_xyz(theta)
         Mp = JpT @ (R @ self._M_e0 @ R.T) @ JpT.T
@@ -258,13 +443,26 @@ class CascadeController:
         self.inner.gains = k
         self.inner.set_gain_matrix((W * k) @ W.T)
 
-    def inner_step(self, F_meas, F_c=None) -> np.ndarray:
-        return self.inner.step(self.F_c if F_c is None else F_c, np.asarray(F_meas, float))
+    def inner_step(self, F_meas, F_c=None, out=None) -> np.ndarray:
+        """Motor currents (A) for the load-cell readings; ``out`` (4,) is filled when given."""
+        return self.inner.step(self.F_c if F_c is None else F_c, F_meas, out)
+
+    def tick(self, lengths, F_meas, theta_d, theta_dot_d=(0, 0, 0), tau_d=(0, 0, 0), out=None, **gains) -> np.ndarray:
+        """One inner period (0.75 ms): on the first call after :meth:`reset` and every
+        ``inner_steps``-th one after it, the outer step (3 ms) with these lengths and targets
+        first; then the inner force law for ``F_meas``. Returns the motor currents."""
+        if self._tick == 0:
+            self.outer_step(lengths, theta_d, theta_dot_d, tau_d, **gains)
+        self._tick += 1
+        if self._tick == self.outer.params.inner_steps:
+            self._tick = 0
+        return self.inner.step(self.F_c, F_meas, out)
 
     def reset(self, theta=(0, 0, 0), F_meas=None) -> None:
         self.outer.reset(theta)
         self.inner.reset(F_meas)
         self.F_c = np.zeros(4) if F_meas is None else np.asarray(F_meas, float).copy()
+        self._tick = 0
 
 
 # ==============================================================================================
