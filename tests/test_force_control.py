@@ -1,6 +1,5 @@
 """MIMO actuator force control (thesis Ch 7): decoupling, PD loops, critical gains, mu, the
 gain-scheduled controller and its comparison with the uniform-gain controller (Tables 7.5-7.7)."""
-import time
 
 import numpy as np
 import pytest
@@ -279,9 +278,9 @@ def test_gain_matrix_structure(data, jac):
     np.testing.assert_allclose(fc.gain_matrix(U, v0, [6] * 4), 6 * np.eye(4), atol=1e-12)
 
 
-def test_controller_step_law_and_speed(data, jac):
-    """The per-step law equals (7.50) + i_c = [(I+K)F_c - K F*]/KtKa; it runs well inside the
-    0.75 ms inner loop (benchmark target p99 <= 75 us)."""
+def test_controller_step_law(data, jac):
+    """The per-step law equals (7.50) + i_c = [(I+K)F_c - K F*]/KtKa, also when writing into a
+    preallocated buffer (its speed is measured in bench/bench_control_step.py, not here)."""
     hw, tm = data.hardware, data.timing
     ctrl = fc.MimoForceController(hw, tm, fc.GainSchedule.constant(data.gains_proposed), data.environment.M)
     K = ctrl.set_configuration(jac(np.zeros(3)), np.zeros(3))
@@ -294,12 +293,11 @@ def test_controller_step_law_and_speed(data, jac):
     p = fc.MimoForceController(hw, tm, fc.GainSchedule.uniform(10.0), data.environment.M, use_pd=False)
     p.set_configuration(jac(np.zeros(3)), np.zeros(3))
     np.testing.assert_allclose(p.step(Fc, F1), (11 * Fc - 10 * F1) / hw.KtKa, rtol=1e-12)
-    buf, times = np.empty(4), []
-    for _ in range(3000):
-        t0 = time.perf_counter()
-        ctrl.step(Fc, F1, out=buf)
-        times.append(time.perf_counter() - t0)
-    assert np.percentile(times, 99) < 75e-6
+    ctrl.reset(F0)
+    buf = np.empty(4)
+    result = ctrl.step(Fc, F1, out=buf)
+    np.testing.assert_allclose(buf, ((np.eye(4) + K) @ Fc - K @ Fstar) / hw.KtKa, rtol=1e-12)
+    assert result is buf
 
 
 def test_schedule_follows_critical_gains(data, design):
