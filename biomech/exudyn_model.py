@@ -253,6 +253,11 @@ class ExudynFoot:
         self.talus_mass = float(talus_mass)
         self.laws = element_laws(model, self.p, activation)
         self.n_el = len(self.laws)
+        # All elements in one Function (the same per-element graphs) for the per-step commit and logging.
+        Lv, Ldv, zv, hs = ca.SX.sym("L", self.n_el), ca.SX.sym("L_dot", self.n_el), ca.SX.sym("z", self.n_el), ca.SX.sym("h")
+        outs = [law.step(Lv[k], Ldv[k], zv[k], hs) for k, law in enumerate(self.laws)]
+        self._step_all = ca.Function("elements_step", [Lv, Ldv, zv, hs],
+                                     [ca.vertcat(*[o[0] for o in outs]), ca.vertcat(*[o[1] for o in outs])])
         if mbs is None:
             self.SC = exu.SystemContainer()
             self.mbs = self.SC.AddSystem()
@@ -442,8 +447,7 @@ class ExudynFoot:
         h = 0.0 if self._static_mode else t - self._t_n
         if h > 0.0:
             L, Ld = self.connector_lengths_rates(configuration)
-            for k, law in enumerate(self.laws):
-                self._z[k] = float(law.step(L[k], Ld[k], self._z[k], h)[1])
+            self._z[:] = np.asarray(self._step_all(L, Ld, self._z, h)[1]).ravel()
         self._t_n = float(t)
         self._sync_symbolic()
 
@@ -464,9 +468,8 @@ class ExudynFoot:
 
     def element_forces(self) -> np.ndarray:
         """Current element tensions (N), model order, from the same laws at the committed state."""
-        h = 0.0  # the state committed for the current time
-        L = self.connector_lengths()
-        return np.array([float(law.step(L[k], 0.0, self._z[k], h)[0]) for k, law in enumerate(self.laws)])
+        L = self.connector_lengths()  # h = 0: the state committed for the current time
+        return np.asarray(self._step_all(L, np.zeros(self.n_el), self._z, 0.0)[0]).ravel()
 
     def core_states(self) -> tuple[np.ndarray, np.ndarray]:
         """(delta2 (n_lig,), l_ce (n_mus,)) in the core model's state convention."""
