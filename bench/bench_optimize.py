@@ -24,10 +24,10 @@ def bench_table63(model):
     # identical constraints, as numeric functions of z
     nlp_g = pr.solver.get_function("nlp_g")
     gf = lambda x: np.asarray(nlp_g(x, par)).ravel()  # noqa: E731
-    cons = [{"type": "ineq", "fun": lambda x: pr.ubg - gf(x)}]
-    fin = np.isfinite(pr.lbg)
-    if np.any(fin):
-        cons.append({"type": "ineq", "fun": lambda x: (gf(x) - pr.lbg)[fin]})
+    # only the finite sides (an infinite bound would give inf - inf = nan in SLSQP's differences)
+    up, lo = np.isfinite(pr.ubg), np.isfinite(pr.lbg)
+    cons = [{"type": "ineq", "fun": lambda x: (pr.ubg - gf(x))[up]},
+            {"type": "ineq", "fun": lambda x: (gf(x) - pr.lbg)[lo]}]
     z0 = pr.decision_from_keypoints(res.keypoints_initial)
     t0 = time.perf_counter()
     sl = minimize(f, z0, method="SLSQP", bounds=list(zip(lbx, ubx)), constraints=cons,
