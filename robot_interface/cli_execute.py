@@ -18,25 +18,31 @@ from anklerehab.io import atomic_write, save_figure_atomic, write_json_atomic
 from robot_interface.executor import CONTROLLERS, MODES, ExecutionSettings, execute
 
 
-def make_simulated_robot(platform, dynamics, plan: dict, model):
-    """The simulated robot over the coupled foot + platform plant (robot_interface.plant)."""
-    from robot_interface.driver import SimulatedRobot
+#: The strap of the simulated robot: a firm foot plate with heel cup and straps (assumed). With the
+#: plant's default soft strap (5e4 N/m, 500 N m/rad) the platform moves several mm relative to the
+#: foot under the -150 N vertical force, the 3-DOF forward kinematics leaves 1-5 mm of length residual
+#: and its yaw estimate errs by degrees; the robot would then need the inclinometer and the centre-of-
+#: rotation estimate (thesis 8.4.2), which the executor does not run yet.
+SIM_STRAP_STIFFNESS = (5.0e5, 5.0e5, 5.0e5, 5.0e3, 5.0e3, 5.0e3)   # N/m (x3), N m/rad (x3)
+SIM_STRAP_DAMPING = (150.0, 150.0, 150.0, 1.5, 1.5, 1.5)            # N s/m, N m s/rad
+#: integration step of the plant: one step per 0.75 ms inner force-loop period
+SIM_PLANT_STEP_S = 0.00075
 
-    try:
-        from robot_interface.plant import CoupledPlant  # noqa: PLC0415
-    except ImportError as exc:
-        raise AnkleRehabError(f"--sim needs the coupled plant robot_interface.plant, not available: {exc}") from None
+
+def make_simulated_robot(platform, dynamics, plan: dict, model, plant_config=None):
+    """The simulated robot: the coupled Exudyn foot + platform plant (robot_interface.plant), started
+    at rest at the plan's first joint angles, behind the robot's embedded 0.75 ms MIMO force loop
+    (driver.InnerForceLoopPlant), stepped at the plan's control period."""
+    from robot_interface.driver import InnerForceLoopPlant, SimulatedRobot
+    from robot_interface.plant import CoupledPlant, PlantConfig
+
     period = float(plan["control_period_s"])
-    plant = CoupledPlant(model=model, platform=platform) if _accepts(CoupledPlant, "model") else CoupledPlant()
-    return SimulatedRobot(plant, control_period=period)
-
-
-def _accepts(cls, name: str) -> bool:
-    import inspect
-    try:
-        return name in inspect.signature(cls).parameters
-    except (TypeError, ValueError):
-        return False
+    q0 = np.asarray(plan["trajectory"]["q_rad"][0], float)
+    cfg = plant_config or PlantConfig(bushing_stiffness=SIM_STRAP_STIFFNESS, bushing_damping=SIM_STRAP_DAMPING,
+                                      step=SIM_PLANT_STEP_S, side=plan.get("side", "right"))
+    plant = CoupledPlant(cfg, model=model)
+    loop = InnerForceLoopPlant(plant, platform, control_period=period, q0=q0)
+    return SimulatedRobot(loop, control_period=period)
 
 
 def _plots(out: Path, log: dict, ligament_names) -> list[str]:

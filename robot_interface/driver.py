@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import abc
 import collections
+import math
 import time as _time
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
@@ -154,6 +155,10 @@ class SimulatedRobot(Driver):
             self.steps += 1
             if out is None:
                 out = self.plant.measure()
+            if isinstance(out, Mapping) and out.get("stopped"):
+                # a plant in its own safe stop (stroke, solver) sends no new samples: the
+                # executor's watchdog sees them age and stops safely
+                continue
             self._meas = Measurements.from_any(out, t=self._t)
 
     def safe_hold(self) -> None:
@@ -266,3 +271,110 @@ class WallClock:
             if dt <= 0:
                 return
             _time.sleep(min(dt, 0.001))
+
+
+class InnerForceLoopPlant:
+    """The robot's embedded inner force loop around a plant that is driven by actuator (motor) forces.
+
+    The coupled Exudyn plant (``robot_interface.plant.CoupledPlant``) takes the force the motor puts
+    on the rod; with the ~400 kg reflected actuator mass and the stiff load cell (Table C.1) that
+    force is NOT what the load cell measures, so the executor's force commands must go through the
+    Ch 7 MIMO PD force law at T = 0.75 ms, as on the robot. This class is that embedded loop:
+    ``step(F_c)`` runs ``control_period / T`` inner periods of
+
+        i_c = MimoForceController.step(F_c, F_load_cell)   (7.50, 7.65)
+        i   = first-order current lag tau_lp (spec ch7 A2), clipped at the amplifier limit
+        F_act = K_t K_a i  -> plant.step(F_act) for one inner period
+
+    with the gain matrix set once per outer period from the robot's OWN pose estimate (forward
+    kinematics of the measured lengths about the nominal centre; the true pose is never used).
+    ``reset()`` / ``step()`` / ``measure()`` give mappings with ``time``, ``lengths``,
+    ``load_cell_forces`` and simulation-only extras (true EE and foot orientation, joint angles,
+    strap wrench, ligament tensions). When the plant enters its own safe stop (stroke, solver) the
+    loop stops stepping it and ``measure()`` keeps returning the last sample with ``stopped`` set;
+    the plant's events are in :attr:`plant_events`.
+    """
+
+    def __init__(self, plant, platform, hardware=None, timing=None, schedule=None, M_e0=None,
+                 control_period: float = 0.003, q0=None, current_limit_A: float | None = None):
+        from robot_interface.actuators import ActuatorHardware, ControllerTiming
+        from robot_interface.force_control import MimoForceController
+        from robot_interface.impedance import thesis_inner_schedule
+
+        self.plant, self.platform = plant, platform
+        self.hw = hardware or getattr(getattr(plant, "actuator_data", None), "hardware", None) or ActuatorHardware()
+        self.timing = timing or getattr(getattr(plant, "actuator_data", None), "timing", None) or ControllerTiming()
+        ratio = control_period / self.timing.T
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise AnkleRehabError(f"InnerForceLoopPlant: control_period {control_period:g} s must be a whole number "
+                                  f"of inner periods T = {self.timing.T:g} s")
+        self.n_inner = int(round(ratio))
+        self.control_period = float(control_period)
+        # Sec 8.5: the proposed Ch 7 gains at 75 %, M_e0 of Table C.1
+        M_e0 = np.diag([0.047, 0.045, 0.04]) if M_e0 is None else np.asarray(M_e0, float)
+        self.inner = MimoForceController(self.hw, self.timing, schedule or thesis_inner_schedule(), M_e0)
+        self.KtKa = float(self.hw.KtKa)
+        force_max = float(platform.geometry.force_max)
+        # the amplifier's current limit: the motor can never push the rod harder than the rated force
+        self.current_limit = force_max / self.KtKa if current_limit_A is None else float(current_limit_A)
+        self._lag = math.exp(-self.timing.T / self.timing.tau_lp) if self.timing.tau_lp > 0 else 0.0
+        self.q0 = q0
+        self.plant_events: list = []
+        self._i = np.zeros(4)
+        self._raw: dict = {}
+        self._theta = np.zeros(3)
+        self.stopped = False
+
+    def reset(self):
+        raw = self.plant.reset(self.q0, control_period=self.timing.T)
+        self._take(raw)
+        self.inner.reset(self._raw["load_cell_force"])
+        self._i = np.asarray(self._raw["load_cell_force"], float) / self.KtKa
+        self._theta = np.asarray(self._raw.get("ee_euler_xyz", np.zeros(3)), float).copy()
+        self._theta = self._robot_pose()
+        self.stopped = False
+        self.plant_events = []
+        return self.measure()
+
+    def _take(self, raw) -> None:
+        self._raw = dict(raw)
+        if hasattr(self.plant, "element_forces"):
+            n_lig = getattr(getattr(self.plant, "model", None), "n_lig", None)
+            f = np.asarray(self.plant.element_forces(), float)
+            self._raw["ligament_tension_true"] = f[:n_lig] if n_lig is not None else f
+
+    def _robot_pose(self) -> np.ndarray:
+        try:
+            return self.platform.forward_kinematics(self._raw["actuator_length"], theta0=self._theta, residual_tol=5e-3)
+        except AnkleRehabError:
+            return self._theta      # keep the last estimate; the executor's own FK check reports it
+
+    def measure(self) -> dict:
+        r = self._raw
+        out = {"time": float(r["time"]), "lengths": np.array(r["actuator_length"], float),
+               "load_cell_forces": np.array(r["load_cell_force"], float), "stopped": self.stopped}
+        for k in ("ee_euler_xyz", "foot_euler_xyz", "foot_q", "interaction_wrench", "actuator_velocity",
+                  "ligament_tension_true"):
+            if k in r:
+                out[k] = np.array(r[k], float)
+        out["motor_force"] = self.KtKa * self._i
+        return out
+
+    def step(self, forces) -> dict:
+        if self.stopped:
+            return self.measure()
+        F_c = np.asarray(forces, float).ravel()
+        th = self._robot_pose()
+        self._theta = th
+        self.inner.set_configuration(self.platform.jacobian(th), th)
+        i_c = np.empty(4)
+        for _ in range(self.n_inner):
+            self.inner.step(F_c, np.asarray(self._raw["load_cell_force"], float), out=i_c)
+            self._i = self._lag * self._i + (1.0 - self._lag) * np.clip(i_c, -self.current_limit, self.current_limit)
+            raw = self.plant.step(self.KtKa * self._i)
+            self._take(raw)
+            if raw.get("stopped") or getattr(self.plant, "stopped", False):
+                self.stopped = True
+                self.plant_events = list(getattr(self.plant, "safety_events", []))
+                break
+        return self.measure()
