@@ -53,44 +53,80 @@ def _plots(out: Path, log: dict, ligament_names) -> list[str]:
     t = log["t"]
     files = []
     stop = np.flatnonzero(log["stopping"])
+    true = log.get("theta_true")
 
     def mark(ax):
+        ax.grid(alpha=0.3)
         if stop.size:
             ax.axvline(t[stop[0]], color="r", ls=":", label="safe stop")
 
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    def save(fig, name):
+        fig.tight_layout()
+        files.append(name)
+        save_figure_atomic(fig, out / name, dpi=110)
+        plt.close(fig)
+
+    names = ("x (plantarflexion +)", "y (inversion +)", "z (abduction +)")
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 7.5))
     for i, ax in enumerate(axes):
-        ax.plot(t, np.degrees(log["theta_d"][:, i]), "--", label="desired")
-        ax.plot(t, np.degrees(log["theta"][:, i]), label="measured")
-        ax.set_ylabel(f"{'xyz'[i]} (deg)"); mark(ax)
-    axes[0].legend(); axes[-1].set_xlabel("time (s)"); fig.suptitle("Orientation (XYZ Euler)")
-    files.append("orientation.png"); save_figure_atomic(fig, out / files[-1], dpi=100); plt.close(fig)
+        ax.plot(t, np.degrees(log["theta_d"][:, i]), "k--", lw=1.2, label="desired (plan)")
+        ax.plot(t, np.degrees(log["theta"][:, i]), "C0", label="measured (robot FK of lengths)")
+        if true is not None:
+            ax.plot(t, np.degrees(true[:, i]), "C1", lw=1, alpha=0.8, label="true platform (simulation)")
+        ax.set_ylabel(f"{names[i]}\n(deg)"); mark(ax)
+    axes[0].legend(fontsize=8, loc="best"); axes[-1].set_xlabel("time (s)")
+    fig.suptitle("Platform orientation, XYZ Euler angles")
+    save(fig, "orientation.png")
 
-    fig, ax = plt.subplots(figsize=(8, 4))
+    wrench = log.get("interaction_wrench_true")
+    fig, axes = plt.subplots(2 if wrench is not None else 1, 1, sharex=True, figsize=(9, 6 if wrench is not None else 3.8),
+                             squeeze=False)
+    ax = axes[0, 0]
     for i in range(3):
-        ax.plot(t, log["tau_int"][:, i], label=f"{'xyz'[i]}")
-    mark(ax); ax.set_xlabel("time (s)"); ax.set_ylabel("N m"); ax.legend(); ax.set_title("Interaction moments (generalised)")
-    files.append("interaction_moments.png"); save_figure_atomic(fig, out / files[-1], dpi=100); plt.close(fig)
+        ax.plot(t, log["tau_int"][:, i], label="xyz"[i])
+    mark(ax); ax.set_ylabel("N m"); ax.legend(fontsize=8, ncol=3)
+    ax.set_title("Interaction moment from the load cells, J^T F - G (robot estimate, about the Euler axes)", fontsize=10)
+    if wrench is not None:
+        ax = axes[1, 0]
+        for i in range(3):
+            ax.plot(t, wrench[:, 3 + i], label=f"M{'xyz'[i]}")
+        mark(ax); ax.set_ylabel("N m"); ax.legend(fontsize=8, ncol=3)
+        ax.set_title("Strap moment on the foot about the interaction point, frame G (simulation)", fontsize=10)
+    axes[-1, 0].set_xlabel("time (s)")
+    save(fig, "interaction_moments.png")
 
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 6.5))
     for i in range(log["F_cmd"].shape[1]):
-        axes[0].plot(t, log["F_meas"][:, i], label=f"actuator {i + 1}")
-        axes[1].plot(t, log["F_meas"][:, i] - log["F_cmd"][:, i])
-    axes[0].plot(t, log["f_vert"], "k--", label="vertical total")
-    axes[0].set_ylabel("force (N)"); axes[1].set_ylabel("measured - command (N)"); axes[0].legend(fontsize=7)
+        axes[0].plot(t, log["F_meas"][:, i], f"C{i}", label=f"actuator {i + 1}")
+        axes[0].plot(t, log["F_cmd"][:, i], f"C{i}", ls=":", lw=1)
+        axes[1].plot(t, log["F_meas"][:, i] - log["F_cmd"][:, i], f"C{i}", label=f"actuator {i + 1}")
+    axes[0].plot(t, log["f_vert"], "k--", label="vertical total v_z^T F")
+    axes[0].set_ylabel("load-cell force (N)\n(dotted: command)"); axes[0].legend(fontsize=7, ncol=3)
+    axes[1].set_ylabel("measured - command (N)"); axes[1].legend(fontsize=7, ncol=4)
     for ax in axes:
         mark(ax)
-    axes[1].set_xlabel("time (s)"); fig.suptitle("Actuator forces and errors")
-    files.append("actuator_forces.png"); save_figure_atomic(fig, out / files[-1], dpi=100); plt.close(fig)
+    axes[1].set_xlabel("time (s)"); fig.suptitle("Actuator forces (compression +) and force-loop errors")
+    save(fig, "actuator_forces.png")
 
-    fig, ax = plt.subplots(figsize=(8, 4))
-    lig = log.get("ligament_tension")
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    lig, lig_true = log.get("ligament_tension"), log.get("ligament_tension_true")
     if lig is not None:
-        for j, name in enumerate(ligament_names):
-            ax.plot(t, lig[:, j], label=name)
-        ax.legend(fontsize=6, ncol=3)
-    mark(ax); ax.set_xlabel("time (s)"); ax.set_ylabel("N"); ax.set_title("Ligament tensions in the model")
-    files.append("ligament_tensions.png"); save_figure_atomic(fig, out / files[-1], dpi=100); plt.close(fig)
+        ref = np.nan_to_num(lig) if lig_true is None else np.maximum(np.nan_to_num(lig), np.nan_to_num(lig_true))
+        shown = [j for j in range(len(ligament_names)) if np.max(ref[:, j]) > 0.5]  # slack ones only clutter
+        colors = plt.get_cmap("tab10")
+        for c, j in enumerate(shown):
+            ax.plot(t, lig[:, j], color=colors(c % 10), label=ligament_names[j])
+            if lig_true is not None and lig_true.shape[1] == len(ligament_names):
+                ax.plot(t, lig_true[:, j], color=colors(c % 10), ls="--", lw=1)
+        slack = len(ligament_names) - len(shown)
+        title = "Ligament tensions in the model at the measured orientation"
+        if lig_true is not None:
+            title += "\n(dashed: the simulated Exudyn foot)"
+        ax.set_title(title + (f"; {slack} slack ligament(s) not shown" if slack else ""), fontsize=10)
+        if shown:
+            ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    mark(ax); ax.set_xlabel("time (s)"); ax.set_ylabel("tension (N)")
+    save(fig, "ligament_tensions.png")
     return files
 
 

@@ -311,6 +311,15 @@ class ExecutionResult:
         e = err[run] if run.any() else err
         rms = np.degrees(np.sqrt(np.mean(e ** 2, axis=0))) if e.size else np.zeros(3)
         lig = L.get("ligament_tension")
+        extra = {}
+        if "theta_true" in L:    # simulation: tracking of the TRUE platform orientation too
+            et = (L["theta_d"] - L["theta_true"])[run] if run.any() else L["theta_d"] - L["theta_true"]
+            r = np.degrees(np.sqrt(np.mean(et ** 2, axis=0)))
+            extra["rms_error_true_deg"] = {"x": float(r[0]), "y": float(r[1]), "z": float(r[2])}
+            est = np.degrees(np.max(np.abs(L["theta_true"] - L["theta"]), axis=0))
+            extra["max_estimation_error_deg"] = {"x": float(est[0]), "y": float(est[1]), "z": float(est[2])}
+        if "ligament_tension_true" in L and np.isfinite(L["ligament_tension_true"]).any():
+            extra["peak_ligament_tension_true_N"] = float(np.nanmax(L["ligament_tension_true"]))
         return {
             "rms_error_deg": {"x": float(rms[0]), "y": float(rms[1]), "z": float(rms[2])},
             "peak_actuator_force_N": float(np.max(np.abs(L["F_meas"]))) if L["F_meas"].size else 0.0,
@@ -320,8 +329,14 @@ class ExecutionResult:
             "safety_events": [ev.as_dict() for ev in self.safety_events],
             "stopped": self.stopped, "completed": self.completed,
             "samples": int(L["t"].size), "envelope": self.envelope, "settings": self.settings,
+            **extra,
         }
 
+
+#: simulation-only signals a simulated driver may put in Measurements.extras -> log keys
+_SIM_EXTRAS = {"theta_true": ("ee_euler_xyz", 3), "foot_q_true": ("foot_q", 2),
+               "ligament_tension_true": ("ligament_tension_true", None),
+               "interaction_wrench_true": ("interaction_wrench", 6)}
 
 _LOG_KEYS = ("t", "t_meas", "theta_d", "theta", "theta_dot", "lengths", "F_meas", "F_cmd", "F_law", "tau_cmd",
              "tau_int", "f_vert", "K_diag", "stopping", "iteration")
@@ -351,6 +366,7 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
         ff = _Feedforward()
     safety = SafetyMonitor(limits if mode.tracking_checked else _no_tracking(limits), pd.period)
     log = {k: [] for k in _LOG_KEYS}
+    sim_log: dict = {}
     stop: SafeStop | None = None
     open_loop = False
     F_last = None
@@ -427,6 +443,9 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
             log["f_vert"].append(float(vz @ np.asarray(m.forces)) if np.all(np.isfinite(m.forces)) else np.nan)
             log["K_diag"].append(np.diag(np.asarray(K, float)).copy())
             log["stopping"].append(stop is not None); log["iteration"].append(it)
+            for key, (name, size) in _SIM_EXTRAS.items():   # simulation truth, never used for control
+                v = m.extras.get(name)
+                sim_log.setdefault(key, []).append(np.asarray(v, float).ravel() if v is not None else None)
             step += 1
             if stop is not None and stop.done(t):
                 break
@@ -438,6 +457,9 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
     if stop is not None:
         driver.safe_hold()
     out = {k: np.array(v, dtype=float) for k, v in log.items()}
+    for key, rows in sim_log.items():
+        if rows and all(r is not None and r.shape == rows[0].shape for r in rows):
+            out[key] = np.array(rows, dtype=float)
     if model is not None and len(out["t"]):
         out["ligament_tension"] = ligament_tensions(model, out["theta"], pd.q, out["iteration"], n)
     return ExecutionResult(out, list(safety.events), stop is not None, completed, envelope,
