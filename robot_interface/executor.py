@@ -202,7 +202,7 @@ def check_envelope(plan: PlanData, platform: Platform, dynamics: PlatformDynamic
 class _Feedforward:
     """Adds gains and a feed-forward moment to the impedance law; subclasses adapt them."""
 
-    def gains(self, k: int, K, B, theta, theta_dot):
+    def gains(self, k: int, K, B, theta, theta_dot, theta_dot_d=None):
         return K, B
 
     def moment(self, k: int, t: float, theta, theta_dot, theta_d, theta_dot_d) -> np.ndarray:
@@ -213,31 +213,29 @@ class _Feedforward:
 
 
 class _VariableImpedance(_Feedforward):
-    """Ch 9: K from the model's ankle stiffness table at the planned joint angles (9.8), capped at
-    ``CAP`` x the plan's stiffness."""
+    """Ch 9: K from the real model's ankle stiffness table (robot_interface.ankle_environment,
+    ``AnkleEnvironment.from_model`` over the plan's joint range) at the planned joint angles, the
+    schedule (9.8), capped at ``CAP`` x the plan's stiffness."""
 
-    STIFFNESS_FLOOR = 2.0    # N m/rad
+    STIFFNESS_FLOOR = 2.0    # N m/rad: slack ligaments near neutral give a singular K_as; the floor
+                             # (joint capsule, skin) keeps the compliance (9.7) finite
     CAP = 3.0
 
     def __init__(self, model, plan: PlanData, eta: float):
-        from robot_interface.variable_impedance import AnkleStiffnessTable, VariableImpedanceScheduler
+        from robot_interface.ankle_environment import AnkleEnvironment
 
         if model is None or getattr(model, "f_stiffness", None) is None or getattr(model, "axes", None) is None:
             raise AnkleRehabError("controller 'variable' needs the ankle model (f_stiffness and axes) for its stiffness table")
-        p = model.p_nominal
         lo = np.maximum(plan.q.min(axis=0) - 0.05, model.q_lower)
         hi = np.minimum(plan.q.max(axis=0) + 0.05, model.q_upper)
-        ta, ts = np.linspace(lo[0], hi[0], 9), np.linspace(lo[1], hi[1], 7)
-        # slack ligaments near neutral give a singular K_as; a floor (joint capsule, skin) keeps
-        # the compliance (9.7) finite
-        floor = self.STIFFNESS_FLOOR * np.eye(2)
-        table = AnkleStiffnessTable.from_stiffness_function(lambda q: np.asarray(model.f_stiffness(q, p)) + floor, ta, ts)
-        if table.min_det() <= 0:
+        self.env = AnkleEnvironment.from_model(model, theta_a=np.linspace(lo[0], hi[0], 9),
+                                               theta_s=np.linspace(lo[1], hi[1], 7), k_floor=self.STIFFNESS_FLOOR)
+        if self.env.table.min_det() <= 0:
             raise AnkleRehabError("controller 'variable': the model's ankle stiffness is not positive definite over its range")
-        self.sched = VariableImpedanceScheduler(table, model.axes.axis_ankle_G, model.axes.axis_subtalar_G, eta=eta)
+        self.sched = self.env.scheduler(eta=eta)
         self.q = plan.q
 
-    def gains(self, k, K, B, theta, theta_dot):
+    def gains(self, k, K, B, theta, theta_dot, theta_dot_d=None):
         Kv = self.sched.stiffness(theta, *self.q[min(k, len(self.q) - 1)])
         Kv = 0.5 * (Kv + Kv.T)
         w, V = np.linalg.eigh(Kv)
@@ -248,16 +246,39 @@ class _VariableImpedance(_Feedforward):
 
 
 class _AdaptiveFeedforward(_Feedforward):
-    """Ch 10: adaptive feed-forward moments F_ff = A y(theta) (10.3) on a normalised RBF grid,
-    linear error dependency (10.4)."""
+    """Ch 10 assistance adaptation: adaptive feed-forward moments F_ff = A y(theta) (10.3) on a
+    normalised RBF grid with the linear error dependency (10.4), and the work-based stiffness
+    adaptation (10.8)-(10.10): K' = (I - gamma v_d v_d^T) K, gamma rising while the robot's moment
+    does negative work (the patient leads along the desired direction v_d), decaying otherwise."""
 
-    def __init__(self, period: float, k_gain: float, tau: float, lam: float):
-        from robot_interface.adaptation import EDF, FeedForwardParams, NormalisedRBF
+    def __init__(self, period: float, k_gain: float, tau: float, lam: float, work=None):
+        from robot_interface.adaptation import EDF, FeedForwardParams, NormalisedRBF, WorkStiffnessParams
 
         self.rbf = NormalisedRBF.grid([-0.8, -0.6, -0.8], [0.8, 0.6, 0.8], 0.2)
         self.A = np.zeros((3, self.rbf.n_basis))
         self.p = FeedForwardParams(tau=tau, k=k_gain)
-        self.lam, self.dt, self.edf = lam, period, EDF.LINEAR if hasattr(EDF, "LINEAR") else EDF(0)
+        self.work = work or WorkStiffnessParams()
+        self.lam, self.dt, self.edf = lam, period, EDF.LINEAR
+        self.gamma = 0.0
+        self.v_d = np.array([1.0, 0.0, 0.0])
+        self._tau_prev = np.zeros(3)      # robot moment on the patient over the last period (N m)
+        self._theta_prev = None
+        self._K = None
+
+    def gains(self, k, K, B, theta, theta_dot, theta_dot_d=None):
+        from robot_interface.adaptation import gamma_rate, modified_stiffness
+
+        theta = np.asarray(theta, float)
+        if self._theta_prev is not None:
+            w = float(self._tau_prev @ (theta - self._theta_prev))      # J, incremental work (spec 10-5)
+            self.gamma = float(np.clip(self.gamma + self.dt * gamma_rate(self.gamma, w, self.work), 0.0,
+                                       self.work.gamma_max))
+        self._theta_prev = theta.copy()
+        if theta_dot_d is not None and np.linalg.norm(theta_dot_d) > 1e-6:
+            self.v_d = np.asarray(theta_dot_d, float) / np.linalg.norm(theta_dot_d)   # held when the plan stops
+        Kp = modified_stiffness(np.asarray(K, float), self.gamma, self.v_d)
+        self._K, self._B = 0.5 * (Kp + Kp.T), np.asarray(B, float)    # symmetric part: the law needs K >= 0
+        return self._K, B
 
     def moment(self, k, t, theta, theta_dot, theta_d, theta_dot_d):
         from robot_interface.adaptation import direction_of_motion, error_signal, feedforward_rate
@@ -267,7 +288,10 @@ class _AdaptiveFeedforward(_Feedforward):
         v = direction_of_motion(theta_dot, theta_dot_d)
         eps = error_signal(self.edf, x_e, xd_e, v, self.lam, 0.05)
         self.A = self.A + self.dt * feedforward_rate(self.A, y, eps, self.p)
-        return self.A @ y
+        ff = self.A @ y
+        if self._K is not None:
+            self._tau_prev = ff + self._K @ x_e + self._B @ xd_e
+        return ff
 
 
 class _ILIC(_Feedforward):
@@ -396,7 +420,7 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
                     th_d, thd_d = stop.theta_hold, np.zeros(3)
                     K = stop.stiffness(t)
                 try:
-                    K, B = ff.gains(k, K, B, ctrl.theta, ctrl.theta_dot) if stop is None else (K, B)
+                    K, B = ff.gains(k, K, B, ctrl.theta, ctrl.theta_dot, thd_d) if stop is None else (K, B)
                     tau_ff = ff.moment(k, t, ctrl.theta, ctrl.theta_dot, th_d, thd_d)
                     if stop is not None:
                         tau_ff = tau_ff * stop.feedforward_scale(t)

@@ -130,3 +130,44 @@ def test_bad_settings_are_named():
     with pytest.raises(AnkleRehabError, match="mode"):
         ExecutionSettings(mode="fast")
     assert set(CONTROLLERS) == {"impedance", "variable", "adaptive", "ilic"} and len(MODES) == 4
+
+
+def test_adaptive_work_based_stiffness_softens_only_when_the_patient_leads():
+    """(10.8)-(10.10): the foot ahead of the plan along v_d makes the robot's moment do negative
+    work -> gamma rises and the stiffness along v_d drops; a lagging foot (robot pulls, positive
+    work) leaves it at the plan's."""
+    from robot_interface.executor import _AdaptiveFeedforward
+
+    K, B = 10.0 * np.eye(3), 2.0 * np.eye(3)
+    v = np.array([1.0, 0.0, 0.0])
+    out = {}
+    for case, lead in (("leads", +1.0), ("lags", -1.0)):
+        ff = _AdaptiveFeedforward(0.003, 6.0, 5.0, 5.0)
+        for k in range(300):
+            th_d = 0.9 * v * k / 300                          # the plan moves at 1 rad/s
+            th = th_d + lead * 0.2 * v * min(1.0, k / 30)   # patient ahead / behind by up to 0.2 rad
+            Kp, _ = ff.gains(k, K, B, th, v, v)
+            ff.moment(k, 0.003 * k, th, v, th_d, v)
+        out[case] = (ff.gamma, Kp)
+    gamma, Kp = out["leads"]
+    # equilibrium gamma_max f(w), f = -b w = 25 1/J x 2 N m x 3 mrad (Table 10.2 b, 3 ms periods)
+    assert 0.1 < gamma <= 0.9 and Kp[0, 0] < 0.9 * K[0, 0]
+    np.testing.assert_allclose(Kp[1:, 1:], K[1:, 1:])            # only along v_d
+    assert out["lags"][0] < 1e-3 and out["lags"][1][0, 0] > 9.99
+
+
+def test_variable_uses_the_model_stiffness_table(plan, model):
+    """Ch 9: the 'variable' gains are the AnkleEnvironment schedule (9.8) of the real model."""
+    from robot_interface.executor import _VariableImpedance
+
+    pd = PlanData.from_plan(plan)
+    vi = _VariableImpedance(model, pd, 20.0)
+    k = len(pd.t) // 4
+    Kv, _ = vi.gains(k, pd.K[k], pd.B[k], pd.theta[k], pd.theta_dot[k])
+    raw = vi.env.scheduler(eta=20.0).stiffness(pd.theta[k], *pd.q[k])
+    assert np.linalg.norm(Kv - pd.K[k]) > 0.5                      # not the plan's constant stiffness
+    assert np.all(np.linalg.eigvalsh(Kv) >= 0)
+    # the schedule's stiffest direction is kept (up to the cap)
+    w, V = np.linalg.eigh(0.5 * (raw + raw.T))
+    top = V[:, -1]
+    assert top @ Kv @ top >= min(w[-1], 3.0 * np.max(np.linalg.eigvalsh(pd.K[k]))) - 1e-6
