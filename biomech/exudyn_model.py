@@ -193,6 +193,191 @@ def element_laws(model: AnkleModel, p=None, activation=None) -> list[ElementLaw]
 
 
 # --------------------------------------------------------------------------------------------------
+# the compiled force path: all elements in one native casadi Function, applied as joint torques
+# --------------------------------------------------------------------------------------------------
+FORCE_PATHS = ("python", "symbolic", "compiled")
+CACHE_DIR_ENV = "ANKLEREHAB_CASADI_CACHE"
+
+
+def _cache_dir(directory=None):
+    import os
+    import tempfile
+    from pathlib import Path
+
+    if directory is not None:
+        return Path(directory)
+    return Path(os.environ.get(CACHE_DIR_ENV) or Path(tempfile.gettempdir()) / "anklerehab_casadi_cache")
+
+
+def compile_native(fn: ca.Function, directory=None, flags=("-O2", "-fPIC", "-shared")):
+    """Code-generate ``fn`` and compile it with gcc into a shared library, cached by the hash of the
+    generated code (so a changed model or parameter set compiles anew). Returns the library path, or
+    None (with a warning) when gcc is missing or fails: callers then use ``fn`` itself."""
+    import hashlib
+    import os
+    import shutil
+    import subprocess
+    import tempfile
+    import warnings
+    from pathlib import Path
+
+    cc = shutil.which("gcc")
+    if cc is None:
+        warnings.warn(f"{fn.name()}: gcc not found; using the (slower) casadi Function instead of compiled code",
+                      RuntimeWarning, stacklevel=3)
+        return None
+    d = _cache_dir(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=d) as tmp:
+        src = f"{fn.name()}.c"
+        cwd = os.getcwd()
+        try:  # Function.generate writes into the current directory
+            os.chdir(tmp)
+            fn.generate(src, {"with_header": False})
+        finally:
+            os.chdir(cwd)
+        code = (Path(tmp) / src).read_bytes()
+        lib = d / f"{fn.name()}_{hashlib.sha256(code + ' '.join(flags).encode()).hexdigest()[:16]}.so"
+        if not lib.exists():
+            tmp_lib = Path(tmp) / lib.name
+            res = subprocess.run([cc, *flags, str(Path(tmp) / src), "-o", str(tmp_lib), "-lm"],
+                                 capture_output=True, text=True)
+            if res.returncode != 0:
+                warnings.warn(f"{fn.name()}: gcc failed ({res.stderr.strip()[:300]}); using the casadi Function",
+                              RuntimeWarning, stacklevel=3)
+                return None
+            os.replace(tmp_lib, lib)  # atomic: a concurrent process never loads a half-written library
+    return lib
+
+
+class _NativeCall:
+    """Calls a dense code-generated Function through ctypes into preallocated numpy buffers (a few
+    microseconds; casadi's own Python call converts every argument to DM, ~20-50 us). Outputs are
+    views on the buffers, overwritten by the next call. Falls back to the casadi Function when the
+    library is None."""
+
+    def __init__(self, fn: ca.Function, library):
+        self.fn = fn
+        self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.outs = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
+        self.native = library is not None
+        if self.native:
+            import ctypes
+
+            self._lib = ctypes.CDLL(str(library))
+            self._f = getattr(self._lib, fn.name())
+            self._f.restype = ctypes.c_int
+            dbl_p = ctypes.POINTER(ctypes.c_double)
+            self._arg = (dbl_p * max(1, fn.sz_arg()))(*[a.ctypes.data_as(dbl_p) for a in self.ins])
+            self._res = (dbl_p * max(1, fn.sz_res()))(*[r.ctypes.data_as(dbl_p) for r in self.outs])
+            self._iw = (ctypes.c_longlong * max(1, fn.sz_iw()))()
+            self._w = (ctypes.c_double * max(1, fn.sz_w()))()
+        self.views = [r.reshape(s, order="F") for r, s in zip(self.outs, self.shapes)]
+
+    def __call__(self):
+        """Evaluate with the current contents of ``self.ins``; returns the output views."""
+        if self.native:
+            if self._f(self._arg, self._res, self._iw, self._w, 0) != 0:
+                raise SolverError(f"{self.fn.name()}: native evaluation failed")
+        else:
+            for buf, v in zip(self.outs, self.fn(*self.ins)):
+                buf[:] = np.asarray(ca.densify(v)).ravel(order="F")
+        return self.views
+
+
+class CompiledJointForces:
+    """All ligament and muscle forces of the foot as joint torques, from the core model's expressions.
+
+    ``f_joint(q, qd, z, h) -> (Q (2), z_new, T, L, L_dot)``: path lengths and moment arms from
+    ``model.f_lengths`` / ``model.f_moment_arms``, the element updates (exponential step of the stiff
+    element states, ``element_laws``) and Q = R^T T, the generalised joint forces (5.45).
+
+    Exudyn side: the joint angles are exact functions of the talus and foot node coordinates (Rxyz):
+    theta_a = angle of R_talus about the ankle axis, theta_s = angle of R_talus^T R_foot about the
+    (neutral) subtalar axis, each atan2(a . vex(R), (tr R - 1)/2). The 12 node generalised forces
+    are f = (d theta / d x)^T Q (the virtual work of the two joint torques), with the exact Jacobian
+    (df/dx, df/dxd) by casadi AD. Both go to one ObjectGenericODE2 on the two nodes: one native call
+    per Newton residual (and one per Jacobian update), instead of ~21 connector user functions plus
+    their finite-difference Jacobians.
+    """
+
+    def __init__(self, model: AnkleModel, laws, p, directory=None):
+        n = len(laws)
+        axes = model.axes
+        q, qd, z, h = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("z", n), ca.SX.sym("h")
+        L_lig, L_mus = model.f_lengths(q, ca.DM(p))
+        R_lig, R_mus = model.f_moment_arms(q, ca.DM(p))
+        L, R = ca.vertcat(L_lig, L_mus), ca.vertcat(R_lig, R_mus)
+        L_dot = -R @ qd
+        outs = [law.step(L[k], L_dot[k], z[k], h) for k, law in enumerate(laws)]
+        T = ca.vertcat(*[o[0] for o in outs])
+        z_new = ca.vertcat(*[o[1] for o in outs])
+        Q = R.T @ T
+        self.f_joint = ca.Function("foot_joint_forces", [q, qd, z, h], [Q, z_new, T, L, L_dot],
+                                   ["q", "qd", "z", "h"], ["Q", "z_new", "T", "L", "L_dot"])
+
+        x, xd = ca.SX.sym("x", 12), ca.SX.sym("xd", 12)  # talus [u, Rxyz], foot [u, Rxyz]
+        R_t = kinematics.rot_x(x[3]) @ kinematics.rot_y(x[4]) @ kinematics.rot_z(x[5])
+        R_f = kinematics.rot_x(x[9]) @ kinematics.rot_y(x[10]) @ kinematics.rot_z(x[11])
+
+        def angle_about(Rm, axis):
+            vex = 0.5 * ca.vertcat(Rm[2, 1] - Rm[1, 2], Rm[0, 2] - Rm[2, 0], Rm[1, 0] - Rm[0, 1])
+            return ca.atan2(ca.dot(ca.DM(axis), vex), 0.5 * (ca.trace(Rm) - 1.0))
+
+        theta = ca.vertcat(angle_about(R_t, axes.axis_ankle_G), angle_about(R_t.T @ R_f, axes.axis_subtalar_G))
+        G = ca.jacobian(theta, x)  # 2 x 12
+        theta_dot = G @ xd
+        Qx, z_x, T_x, L_x, Ld_x = self.f_joint(theta, theta_dot, z, h)
+        f = G.T @ Qx
+        dense = ca.densify
+        self.f_nodes = ca.Function("foot_node_forces", [x, xd, z, h],
+                                   [dense(f), dense(z_x), dense(T_x), dense(L_x), dense(Ld_x), dense(theta),
+                                    dense(theta_dot)], ["x", "xd", "z", "h"],
+                                   ["f", "z_new", "T", "L", "L_dot", "q", "qd"])
+        self.f_nodes_jac = ca.Function("foot_node_forces_jac", [x, xd, z, h],
+                                       [dense(ca.jacobian(f, x)), dense(ca.jacobian(f, xd))],
+                                       ["x", "xd", "z", "h"], ["df_dx", "df_dxd"])
+        self.call = _NativeCall(self.f_nodes, compile_native(self.f_nodes, directory))
+        self.call_jac = _NativeCall(self.f_nodes_jac, compile_native(self.f_nodes_jac, directory))
+        self.native = self.call.native and self.call_jac.native
+
+    def evaluate(self, x, xd, z, h):
+        """(f, z_new, T, L, L_dot, q, qd) as views on the output buffers (copy to keep)."""
+        ins = self.call.ins
+        ins[0][:] = x
+        ins[1][:] = xd
+        ins[2][:] = z
+        ins[3][0] = h
+        return self.call()
+
+    def jacobian(self, x, xd, z, h):
+        ins = self.call_jac.ins
+        ins[0][:] = x
+        ins[1][:] = xd
+        ins[2][:] = z
+        ins[3][0] = h
+        return self.call_jac()
+
+
+_COMPILED_CACHE: dict = {}
+
+
+def compiled_joint_forces(model: AnkleModel, laws, p, activation, directory=None) -> CompiledJointForces:
+    """CompiledJointForces for (model, p, activation), built once per process (the code generation
+    alone takes ~0.4 s; the plant builds a new foot at every reset). The model object is kept in
+    the value so its id cannot be reused."""
+    import hashlib
+
+    key = (id(model), hashlib.sha256(np.asarray(p, float).tobytes() + np.asarray(activation, float).tobytes()).hexdigest(),
+           str(directory))
+    hit = _COMPILED_CACHE.get(key)
+    if hit is None:
+        hit = _COMPILED_CACHE[key] = (model, CompiledJointForces(model, laws, p, directory))
+    return hit[1]
+
+
+# --------------------------------------------------------------------------------------------------
 # the multibody foot
 # --------------------------------------------------------------------------------------------------
 @dataclass
@@ -231,26 +416,38 @@ class ExudynFoot:
 
     def __init__(self, model: AnkleModel, *, anatomy=None, p=None, activation=None, q0=(0.0, 0.0), delta2_0=None,
                  l_ce0=None, gravity_G=None, talus_mass: float = TALUS_MASS_DEFAULT,
-                 user_functions: str = "python", wrench_function=None, graphics: bool = True, mbs=None):
+                 user_functions: str = "python", wrench_function=None, graphics: bool = True, mbs=None,
+                 force_path: str | None = None, cache_dir=None, force_object: bool = True):
         """``q0``: initial joint angles (rad), at rest; ``delta2_0`` (default 0) and ``l_ce0`` (default:
         static passive fibre lengths at q0) the initial element states in the core convention;
         ``gravity_G`` defaults to the model's; ``wrench_function(t) -> (6,)`` or ``set_wrench`` give the
-        external wrench [F (N); M about x_E (N m)] in G; ``mbs`` embeds the foot in an existing system."""
+        external wrench [F (N); M about x_E (N m)] in G; ``mbs`` embeds the foot in an existing system.
+        ``force_path``: "python" / "symbolic" (one connector per element, user functions of that kind;
+        default: ``user_functions``) or "compiled" (all elements in one compiled casadi Function applied
+        as joint torques, see ``CompiledJointForces``; ``cache_dir`` holds the compiled library;
+        ``force_object=False``: the owner applies ``compiled_callbacks()`` in its own object)."""
         import exudyn as exu
 
         if user_functions not in ("python", "symbolic"):
             raise AnkleRehabError(f"user_functions = {user_functions!r}; allowed: python, symbolic")
+        force_path = user_functions if force_path is None else force_path
+        if force_path not in FORCE_PATHS:
+            raise AnkleRehabError(f"force_path = {force_path!r}; allowed: {', '.join(FORCE_PATHS)}")
+        self.force_path = force_path
+        self.cache_dir = cache_dir
+        self.force_object = bool(force_object)
         if not (np.isfinite(talus_mass) and talus_mass > 0):
             raise AnkleRehabError(f"talus_mass = {talus_mass!r} kg; must be > 0 (Exudyn needs a mass)")
         self.exu = exu
         self.model = model
         self.p = model.p_nominal if p is None else np.asarray(p, float)
-        self.user_functions = user_functions
+        self.user_functions = force_path if force_path != "compiled" else user_functions
         self.q0 = model.check_pose(q0, "initial pose q0")
         self.gravity_G = np.asarray(model.gravity_G if gravity_G is None else gravity_G, float)
         if self.gravity_G.shape != (3,) or not np.all(np.isfinite(self.gravity_G)):
             raise AnkleRehabError(f"gravity_G: expected 3 finite values (m/s^2), got {gravity_G!r}")
         self.talus_mass = float(talus_mass)
+        self._activation = np.zeros(model.n_mus) if activation is None else np.asarray(activation, float)
         self.laws = element_laws(model, self.p, activation)
         self.n_el = len(self.laws)
         # All elements in one Function (the same per-element graphs) for the per-step commit and logging.
@@ -338,14 +535,16 @@ class ExudynFoot:
         self._z = np.zeros(self.n_el)  # committed states z_n
         self._t_n = 0.0
         self._sym_keep = []  # symbolic user functions must stay alive
-        if self.user_functions == "symbolic":
+        if self.force_path == "compiled":
+            self._build_compiled(model)
+        elif self.user_functions == "symbolic":
             esym = exu.symbolic
             # one named Real per element (indexing a named esym.Vector inside a traced function crashed)
             self._sym_z = [esym.Real(f"z_committed_{k}", 0.0) for k in range(self.n_el)]
             self._sym_tn = esym.Real("t_committed", 0.0)
             self._sym_hscale = esym.Real("h_scale", 1.0)
         paths = {pth.name: pth for pth in model.paths}
-        for k, law in enumerate(self.laws):
+        for k, law in enumerate(self.laws if self.force_path != "compiled" else ()):
             pth = paths[law.name]
             pts = _points_G0(model, pth, self.p)
             i = _spanning_segment(pth)
@@ -373,9 +572,67 @@ class ExudynFoot:
         def torque_uf(mbs_, t, load):
             return list(self._current_wrench(t)[3:])
 
-        self.wrench_force = mbs.CreateForce(bodyNumber=self.foot, localPosition=list(self.x_E0 - self.foot_ref_G),
-                                            loadVectorUserFunction=force_uf, bodyFixed=False)
-        self.wrench_torque = mbs.CreateTorque(bodyNumber=self.foot, loadVectorUserFunction=torque_uf, bodyFixed=False)
+        # Constant loads (set by set_wrench) unless a wrench function is given: no Python call per residual.
+        timed = self._wrench_function is not None
+        self.wrench_force = mbs.CreateForce(itemNumber=self.foot, localPosition=list(self.x_E0 - self.foot_ref_G),
+                                            loadVector=[0.0, 0.0, 0.0], loadVectorUserFunction=force_uf if timed else 0,
+                                            bodyFixed=False)
+        self.wrench_torque = mbs.CreateTorque(itemNumber=self.foot, loadVector=[0.0, 0.0, 0.0],
+                                              loadVectorUserFunction=torque_uf if timed else 0, bodyFixed=False)
+
+    def _build_compiled(self, model) -> None:
+        """force_path="compiled": one ObjectGenericODE2 on the talus and foot nodes whose force and
+        Jacobian user functions are native calls (CompiledJointForces). Why not CreateTorque loads or
+        torsional spring-dampers: loads carry no Jacobian (the stiff ligaments need it for Newton) and
+        each spring would be its own Python call with a finite-difference Jacobian."""
+        from exudyn.itemInterface import ObjectGenericODE2
+
+        self.joint_forces = compiled_joint_forces(model, self.laws, self.p, self._activation, self.cache_dir)
+        self._x_buf, self._xd_buf = np.zeros(12), np.zeros(12)
+        if not self.force_object:
+            return
+        forces, jacobian = self.compiled_callbacks()
+
+        def force_uf(mbs_, t, itemNumber, q, q_t):
+            return forces(q, q_t, t)
+
+        def jac_uf(mbs_, t, itemNumber, q, q_t, fODE2, fODE2_t):
+            Jx, Jxd = jacobian(q, q_t, t)
+            return -(fODE2 * Jx + fODE2_t * Jxd)  # Exudyn's sign: Jacobian of the negative force
+
+        zeros = np.zeros((12, 12))
+        self.force_object = self.mbs.AddObject(ObjectGenericODE2(
+            nodeNumbers=[self.talus_node, self.foot_node], massMatrix=zeros, stiffnessMatrix=zeros,
+            dampingMatrix=zeros, forceUserFunction=force_uf, jacobianUserFunction=jac_uf))
+
+    def compiled_callbacks(self):
+        """(forces(x, xd, t) -> f (12,), jacobian(x, xd, t) -> (df/dx, df/dxd)) on the talus + foot
+        node coordinates [talus (6), foot (6)], with the committed element states (returned arrays
+        are reused buffers)."""
+        jf = self.joint_forces
+        f_buf = jf.call.outs[0]
+
+        def forces(x, xd, t):
+            jf.evaluate(x, xd, self._z, 0.0 if self._static_mode else t - self._t_n)
+            return f_buf
+
+        def jacobian(x, xd, t):
+            return jf.jacobian(x, xd, self._z, 0.0 if self._static_mode else t - self._t_n)
+
+        return forces, jacobian
+
+    def _node_coordinates(self, configuration=None):
+        out = self.exu.OutputVariableType
+        cfg = self.exu.ConfigurationType.Current if configuration is None else configuration
+        get, x, xd = self.mbs.GetNodeOutput, self._x_buf, self._xd_buf
+        x[:6], x[6:] = get(self.talus_node, out.Coordinates, configuration=cfg), get(self.foot_node, out.Coordinates, configuration=cfg)
+        xd[:6], xd[6:] = (get(self.talus_node, out.Coordinates_t, configuration=cfg),
+                          get(self.foot_node, out.Coordinates_t, configuration=cfg))
+        return x, xd
+
+    def _compiled_eval(self, h, configuration=None):
+        x, xd = self._node_coordinates(configuration)
+        return self.joint_forces.evaluate(x, xd, self._z, h)
 
     def _python_uf(self, k, law, offset):
         step = law.step
@@ -417,7 +674,7 @@ class ExudynFoot:
         self._sync_symbolic()
 
     def _sync_symbolic(self) -> None:
-        if self.user_functions == "symbolic":
+        if self.force_path == "symbolic":
             for var, value in zip(self._sym_z, self._z):
                 var.SetValue(float(value))
             self._sym_tn.SetValue(float(self._t_n))
@@ -426,11 +683,16 @@ class ExudynFoot:
     # ---- state handling ---------------------------------------------------------------------
     def connector_lengths(self) -> np.ndarray:
         """Current total path lengths (m) from Exudyn's connector distances."""
+        if self.force_path == "compiled":
+            return self._compiled_eval(0.0)[3].ravel().copy()
         dist = self.exu.OutputVariableType.Distance
         return np.array([self.mbs.GetObjectOutput(e.connector, dist) + e.length_offset for e in self.elements])
 
     def connector_lengths_rates(self, configuration=None) -> tuple[np.ndarray, np.ndarray]:
         """(L (m), L_dot (m/s)) of every path from Exudyn's connector displacement and velocity."""
+        if self.force_path == "compiled":
+            res = self._compiled_eval(0.0, configuration)
+            return res[3].ravel().copy(), res[4].ravel().copy()
         out, get = self.exu.OutputVariableType, self.mbs.GetObjectOutput
         cfg = self.exu.ConfigurationType.Current if configuration is None else configuration
         L, Ld = np.empty(self.n_el), np.empty(self.n_el)
@@ -445,7 +707,9 @@ class ExudynFoot:
         """Advance the committed states to time t with the converged lengths of ``configuration``
         (default: current; the pre-step function uses the start-of-step state)."""
         h = 0.0 if self._static_mode else t - self._t_n
-        if h > 0.0:
+        if h > 0.0 and self.force_path == "compiled":
+            self._z[:] = self._compiled_eval(h, configuration)[1].ravel()
+        elif h > 0.0:
             L, Ld = self.connector_lengths_rates(configuration)
             self._z[:] = np.asarray(self._step_all(L, Ld, self._z, h)[1]).ravel()
         self._t_n = float(t)
@@ -465,9 +729,14 @@ class ExudynFoot:
         if w.shape != (6,) or not np.all(np.isfinite(w)):
             raise AnkleRehabError(f"wrench: expected 6 finite values [F (N); M (N m)], got {w!r}")
         self._wrench[:] = w
+        if self._wrench_function is None:
+            self.mbs.SetLoadParameter(self.wrench_force, "loadVector", list(w[:3]))
+            self.mbs.SetLoadParameter(self.wrench_torque, "loadVector", list(w[3:]))
 
     def element_forces(self) -> np.ndarray:
         """Current element tensions (N), model order, from the same laws at the committed state."""
+        if self.force_path == "compiled":
+            return self._compiled_eval(0.0)[2].ravel().copy()
         L = self.connector_lengths()  # h = 0: the state committed for the current time
         return np.asarray(self._step_all(L, np.zeros(self.n_el), self._z, 0.0)[0]).ravel()
 
@@ -610,5 +879,5 @@ def holding_torques(foot: ExudynFoot, q, wrench=None, k_lock: float = 1e6) -> np
     return np.array(torques)
 
 
-__all__ = ["TALUS_MASS_DEFAULT", "casadi_to_esym", "ElementLaw", "element_laws", "ExudynFoot", "FootRun",
+__all__ = ["TALUS_MASS_DEFAULT", "FORCE_PATHS", "casadi_to_esym", "compile_native", "CompiledJointForces", "ElementLaw", "element_laws", "ExudynFoot", "FootRun",
            "simulate_foot", "holding_torques"]

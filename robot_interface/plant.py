@@ -38,7 +38,7 @@ import numpy as np
 
 from anklerehab.errors import AnkleRehabError, SolverError
 from biomech import kinematics
-from biomech.exudyn_model import ExudynFoot
+from biomech.exudyn_model import ExudynFoot, _NativeCall, compile_native
 from robot_interface.actuators import load_actuator_data
 from robot_interface.platform import default_platform
 
@@ -56,7 +56,10 @@ class PlantConfig:
     q0: tuple = (0.0, 0.0)  # initial joint angles of the foot (rad); EE follows through the strap
     step: float = 1e-3  # integration step (s)
     friction: bool = True  # rod friction (7.67) with data/actuators.yaml friction values
-    user_functions: str = "symbolic"  # foot element user functions (see biomech.exudyn_model)
+    force_path: str = "compiled"  # foot elements: "compiled" (one native Function, joint torques) or the
+    # per-element connector path with "python" / "symbolic" user functions (the validation model)
+    user_functions: str = "symbolic"  # kept for callers; used only as the connector kind when force_path is None
+    cache_dir: str | None = None  # compiled libraries (default: $ANKLEREHAB_CASADI_CACHE or the temp folder)
     platform_file: str | None = None
     actuator_file: str | None = None
     side: str = "right"
@@ -76,6 +79,8 @@ class PlantConfig:
             g = np.asarray(self.gravity_G, float)
             if g.shape != (3,) or not np.all(np.isfinite(g)) or np.linalg.norm(g) > 20:
                 raise AnkleRehabError(f"gravity_G = {self.gravity_G!r}: need 3 finite values, |g| <= 20 m/s^2")
+        if self.force_path not in (None, "compiled", "python", "symbolic"):
+            raise AnkleRehabError(f"force_path = {self.force_path!r}: allowed compiled, python, symbolic")
         if not (np.isfinite(self.step) and 1e-5 <= self.step <= 5e-3):
             raise AnkleRehabError(f"step = {self.step!r} s: allowed [1e-5, 5e-3] s")
         return self
@@ -149,6 +154,7 @@ class CoupledPlant:
         self.F_fric, self.eta = (float(fr.F_max), float(fr.eta)) if self.config.friction else (0.0, 0.0)
         self.force_max = float(g.force_max)
         self.length_min, self.length_max = np.asarray(g.length_min, float), np.asarray(g.length_max, float)
+        self._q_buf, self._qd_buf = np.zeros(10), np.zeros(10)
         self._build_coupling()
         self.mbs = None
         self.stopped = False
@@ -182,6 +188,22 @@ class CoupledPlant:
         self.f_jac = ca.Function("plant_coupling_jac", [q, qd, F_act], [ca.jacobian(f, q), ca.jacobian(f, qd)])
         self.f_signals = ca.Function("plant_signals", [q, qd], [l, l_dot, F_cell, F_fric], ["q", "qd"],
                                      ["l", "l_dot", "F_cell", "F_fric"])
+        # Measurements in one call: EE and foot Euler angles straight from the Rxyz node coordinates,
+        # foot joint angles by the core model's closed form (axes.f_mem).
+        xf = ca.SX.sym("x_foot", 6)
+        R_foot = kinematics.rot_x(xf[3]) @ kinematics.rot_y(xf[4]) @ kinematics.rot_z(xf[5])
+        meas_out = [l, l_dot, F_cell, kinematics.euler_xyz_from_R(R), kinematics.euler_xyz_from_R(R_foot),
+                    self.model.axes.f_mem(R_foot)]
+        self.f_measure = ca.Function("plant_measure", [q, qd, xf], [ca.densify(o) for o in meas_out],
+                                     ["q", "qd", "x_foot"], ["l", "l_dot", "F_cell", "ee_euler", "foot_euler", "foot_q"])
+        # The coupling runs in every Newton residual: native code, no casadi.DM conversions.
+        f_dense = ca.Function("plant_coupling_dense", [q, qd, F_act], [ca.densify(f)])
+        jac_dense = ca.Function("plant_coupling_jac_dense", [q, qd, F_act],
+                                [ca.densify(ca.jacobian(f, q)), ca.densify(ca.jacobian(f, qd))])
+        cache = self.config.cache_dir
+        self._n_coupling = _NativeCall(f_dense, compile_native(f_dense, cache))
+        self._n_coupling_jac = _NativeCall(jac_dense, compile_native(jac_dense, cache))
+        self._n_measure = _NativeCall(self.f_measure, compile_native(self.f_measure, cache))
 
     def _rod_ref(self) -> np.ndarray:
         return np.linalg.norm(self.P_G0 - self.B_G, axis=1)
@@ -204,8 +226,11 @@ class CoupledPlant:
         self.exu = exu
         self.SC = exu.SystemContainer()
         mbs = self.mbs = self.SC.AddSystem()
+        # compiled path: the foot's joint forces go into the coupling object below (one user function
+        # call per Newton residual for the whole plant)
         self.foot = ExudynFoot(self.model, q0=q0, gravity_G=self.gravity_G, user_functions=cfg.user_functions,
-                               graphics=False, mbs=mbs)
+                               force_path=cfg.force_path, cache_dir=cfg.cache_dir, graphics=False, mbs=mbs,
+                               force_object=False)
         axes = self.model.axes
         R0 = np.asarray(ca.DM(axes.R_G_foot(q0)))
         x_com0 = np.asarray(ca.DM(axes.transform_point_foot(q0, self.ee_com_G0))).ravel()
@@ -224,20 +249,33 @@ class CoupledPlant:
                                                     initialCoordinates=list(l0 - self._rod_ref()),
                                                     initialCoordinates_t=[0.0] * 4))
         self._F_cmd = np.zeros(4)
-        f_coupling, f_jac = self.f_coupling, self.f_jac
+        nf, nj = self._n_coupling, self._n_coupling_jac
+        nodes = [self.ee_node, self.rod_node]
+        if self.foot.force_path == "compiled":
+            nodes += [self.foot.talus_node, self.foot.foot_node]
+            foot_f, foot_jac = self.foot.compiled_callbacks()
+        nq = 6 * len(nodes) - 2
+        f_out, Jq, Jqd = np.zeros(nq), np.zeros((nq, nq)), np.zeros((nq, nq))
 
         def force_uf(mbs_, t, itemNumber, q, q_t):
-            return np.asarray(f_coupling(q, q_t, self._F_cmd)).ravel()
+            nf.ins[0][:], nf.ins[1][:], nf.ins[2][:] = q[:10], q_t[:10], self._F_cmd
+            f_out[:10] = nf()[0].ravel()
+            if nq > 10:
+                f_out[10:] = foot_f(q[10:], q_t[10:], t)
+            return f_out
 
         def jac_uf(mbs_, t, itemNumber, q, q_t, fODE2, fODE2_t):
-            Jq, Jqd = f_jac(q, q_t, self._F_cmd)
-            return -(fODE2 * np.asarray(Jq) + fODE2_t * np.asarray(Jqd))
+            nj.ins[0][:], nj.ins[1][:], nj.ins[2][:] = q[:10], q_t[:10], self._F_cmd
+            Jq[:10, :10], Jqd[:10, :10] = nj()
+            if nq > 10:  # the foot and the coupling share no coordinates: block diagonal
+                Jq[10:, 10:], Jqd[10:, 10:] = foot_jac(q[10:], q_t[10:], t)
+            return -(fODE2 * Jq + fODE2_t * Jqd)  # Exudyn's sign: Jacobian of the negative force
 
-        M = np.zeros((10, 10))
-        M[6:, 6:] = np.eye(4) * self.m_rod
-        self.coupling = mbs.AddObject(ObjectGenericODE2(nodeNumbers=[self.ee_node, self.rod_node], massMatrix=M,
+        M = np.zeros((nq, nq))
+        M[6:10, 6:10] = np.eye(4) * self.m_rod
+        self.coupling = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=M,
                                                         forceUserFunction=force_uf, jacobianUserFunction=jac_uf,
-                                                        stiffnessMatrix=np.zeros((10, 10)), dampingMatrix=np.zeros((10, 10))))
+                                                        stiffnessMatrix=np.zeros((nq, nq)), dampingMatrix=np.zeros((nq, nq))))
         k = np.diag(np.asarray(cfg.bushing_stiffness, float))
         d = np.diag(np.asarray(cfg.bushing_damping, float))
         x_E0 = np.asarray(self.model.x_E0, float)
@@ -271,14 +309,11 @@ class CoupledPlant:
 
     # ---- measurements ------------------------------------------------------------------------
     def _ee_coordinates(self):
-        get = self.mbs.systemData
-        out = self.exu.OutputVariableType
-        q = np.r_[np.asarray(self.mbs.GetNodeOutput(self.ee_node, out.Coordinates)),
-                  np.asarray(self.mbs.GetNodeOutput(self.rod_node, out.Coordinates))]
-        qd = np.r_[np.asarray(self.mbs.GetNodeOutput(self.ee_node, out.Coordinates_t)),
-                   np.asarray(self.mbs.GetNodeOutput(self.rod_node, out.Coordinates_t))]
-        del get
-        return q, qd
+        out, get = self.exu.OutputVariableType, self.mbs.GetNodeOutput
+        q, qd = self._q_buf, self._qd_buf
+        q[:6], q[6:] = get(self.ee_node, out.Coordinates), get(self.rod_node, out.Coordinates)
+        qd[:6], qd[6:] = get(self.ee_node, out.Coordinates_t), get(self.rod_node, out.Coordinates_t)
+        return q.copy(), qd.copy()
 
     def interaction_wrench(self) -> np.ndarray:
         """[F; M about x_E] that the EE applies to the foot through the strap, in G."""
@@ -289,18 +324,18 @@ class CoupledPlant:
 
     def measurements(self) -> dict:
         q, qd = self._ee_coordinates()
-        l, l_dot, F_cell, _ = (np.asarray(v).ravel() for v in self.f_signals(q, qd))
-        s = q[6:] + self._rod_ref()
-        R_ee = np.asarray(self.mbs.GetNodeOutput(self.ee_node, self.exu.OutputVariableType.RotationMatrix)).reshape(3, 3)
-        R_foot = self.foot.foot_rotation()
+        nm = self._n_measure
+        nm.ins[0][:], nm.ins[1][:] = q, qd
+        nm.ins[2][:] = self.mbs.GetNodeOutput(self.foot.foot_node, self.exu.OutputVariableType.Coordinates)
+        l, l_dot, F_cell, ee_euler, foot_euler, foot_q = (v.ravel().copy() for v in nm())
         return {
             "time": self.time,
-            "actuator_length": s,
+            "actuator_length": q[6:] + self._rod_ref(),
             "actuator_velocity": qd[6:].copy(),
             "load_cell_force": F_cell,
-            "ee_euler_xyz": kinematics.euler_xyz_from_R_np(R_ee),
-            "foot_euler_xyz": kinematics.euler_xyz_from_R_np(R_foot),
-            "foot_q": self.model.axes.joint_angles(R_foot),
+            "ee_euler_xyz": ee_euler,
+            "foot_euler_xyz": foot_euler,
+            "foot_q": foot_q,
             "interaction_wrench": self.interaction_wrench(),
             "stopped": self.stopped,
         }
@@ -487,9 +522,14 @@ class JointSpacePD:
         self.k_p = float(k_p)
         # critically damped against the reflected actuator mass
         self.k_d = 2.0 * np.sqrt(self.k_p * plant.m_rod) if k_d is None else float(k_d)
+        # the platform's own IK Function, called natively (once per control period)
+        f = plant.platform.f_lengths
+        self._ik = _NativeCall(f, compile_native(f, plant.config.cache_dir))
+        self._ik.ins[1][:] = plant.platform._centre(None)
 
     def desired_lengths(self, t) -> np.ndarray:
-        return self.plant.platform.lengths(self.theta_d(t))
+        self._ik.ins[0][:] = self.theta_d(t)
+        return self._ik()[0].ravel().copy()
 
     def __call__(self, t, meas) -> np.ndarray:
         return self.k_p * (self.desired_lengths(t) - meas["actuator_length"]) - self.k_d * meas["actuator_velocity"]
