@@ -43,6 +43,22 @@ from robot_interface.actuators import load_actuator_data
 from robot_interface.platform import default_platform
 
 EE_COLOR = [0.3, 0.5, 0.8, 0.6]
+HORIZON_STEPS = 10**9  # solver horizon in steps (the run ends earlier; endTime moves per period)
+
+
+class _quiet:
+    """Exudyn's solver notes off stdout (the CLI's --json contract: one JSON object on stdout)."""
+
+    def __init__(self, exu):
+        self.config = exu.config
+
+    def __enter__(self):
+        self.old = self.config.printToConsole
+        self.config.printToConsole = False
+
+    def __exit__(self, *exc):
+        self.config.printToConsole = self.old
+        return False
 
 
 @dataclass(frozen=True)
@@ -286,19 +302,23 @@ class CoupledPlant:
         mbs.SetPreStepUserFunction(self.foot.pre_step)
         mbs.Assemble()
         s = exu.SimulationSettings()
-        s.timeIntegration.numberOfSteps = self.steps_per_period
+        # One solver for the whole run: initialised once over a long horizon with the step size h,
+        # then advanced period by period by moving its end time (solver.it.endTime) and calling
+        # SolveSteps. No re-initialisation, so the Newton Jacobian is kept across periods.
+        s.timeIntegration.numberOfSteps = HORIZON_STEPS
         s.timeIntegration.startTime = 0.0
-        s.timeIntegration.endTime = self.control_period
+        s.timeIntegration.endTime = HORIZON_STEPS * cfg.step
         s.timeIntegration.verboseMode = 0
         s.timeIntegration.generalizedAlpha.spectralRadius = 0.8
         s.timeIntegration.newton.useModifiedNewton = True
-        s.solutionSettings.writeSolutionToFile = False
-        s.solutionSettings.sensorsWritePeriod = 1e9
-        s.displayStatistics = False
-        s.displayComputationTime = False
+        s.solution.file.write = False
+        s.solution.sensors.writePeriod = 1e9
+        s.show.statistics = False
+        s.show.computationTime = False
         self.settings = s
         self.solver = exu.MainSolverImplicitSecondOrder()
-        self.solver.InitializeSolver(mbs, s)
+        with _quiet(exu):
+            self.solver.InitializeSolver(mbs, s)
         self.time = 0.0
         self._periods = 0  # time = periods * control_period (no drift from summing)
         self.foot.reset_time(0.0)
@@ -381,23 +401,8 @@ class CoupledPlant:
                                                  f"+-{self.force_max:g} N", "action": "saturated"})
             F = np.clip(F, -self.force_max, self.force_max)
         self._F_cmd[:] = F
-        s = self.settings
-        s.timeIntegration.startTime = self.time
-        s.timeIntegration.endTime = self.time + self.control_period
-        try:
-            self.solver.InitializeSolverInitialConditions(self.mbs, s)
-            ok = self.solver.SolveSteps(self.mbs, s)
-        except Exception as exc:  # Exudyn raises on Newton failure / user function errors
-            self._safe_stop("solver", f"Exudyn step failed at t = {self.time:.4f} s: {exc}")
+        if not self._advance():
             return self.measurements()
-        if ok is False:
-            self._safe_stop("solver", f"Exudyn step did not converge at t = {self.time:.4f} s")
-            return self.measurements()
-        state = self.mbs.systemData.GetSystemState()
-        self.mbs.systemData.SetSystemState(systemStateList=state, configuration=self.exu.ConfigurationType.Initial)
-        self._periods += 1
-        self.time = self._periods * self.control_period
-        self.foot.commit_states(self.time)
         meas = self.measurements()
         s_rod = meas["actuator_length"]
         bad = np.flatnonzero((s_rod < self.length_min) | (s_rod > self.length_max))
@@ -408,24 +413,44 @@ class CoupledPlant:
             meas["stopped"] = True
         return meas
 
+    def _advance(self) -> bool:
+        """One control period with the persistent solver (the pre-step function commits the element
+        states every step). False (and a safe stop) when the solver fails."""
+        end = (self._periods + 1) * self.control_period
+        self.settings.timeIntegration.endTime = end  # Exudyn's InitializeStep may re-read it from the settings
+        self.solver.it.endTime = end
+        try:
+            with _quiet(self.exu):
+                ok = self.solver.SolveSteps(self.mbs, self.settings)
+        except Exception as exc:  # Exudyn raises on Newton failure / user function errors
+            self._safe_stop("solver", f"Exudyn step failed at t = {self.time:.4f} s: {exc}")
+            return False
+        if ok is False:
+            self._safe_stop("solver", f"Exudyn step did not converge at t = {self.time:.4f} s")
+            return False
+        self._periods += 1
+        self.time = self._periods * self.control_period
+        self.foot.commit_states(self.time)
+        return True
+
     # ---- the simulation API -----------------------------------------------------------------------
     def simulate(self, controller, duration: float, control_period: float = 1e-3, q0=None) -> PlantLog:
         """Run ``controller(t, measurements) -> actuator_forces (4,)`` every ``control_period`` s
         (force held in between) for ``duration`` s from rest at q0.
 
-        One continuous Exudyn solve; the controller is called from the pre-step function at the
-        control instants (so the Newton Jacobian is reused across steps, unlike ``step``, which must
-        restart the solver every period). Same checks and safe stops as ``step``."""
+        One SolveSteps call of the persistent solver with the controller in the pre-step function
+        (Exudyn's SolveSteps requests a fresh Newton Jacobian at every call, so one call per run keeps
+        the modified-Newton Jacobian across control periods; ``step`` pays one Jacobian per period).
+        Same checks and safe stops as ``step``; the plant stays usable for ``step`` afterwards."""
         if not (np.isfinite(duration) and duration > 0):
             raise AnkleRehabError(f"duration = {duration!r} s: must be > 0")
-        meas = self.reset(q0, control_period)
-        exu, mbs = self.exu, self.mbs
+        self.reset(q0, control_period)
         rows = []
-        n_steps = int(round(duration / self.config.step))
+        h, spp = self.config.step, self.steps_per_period
+        n_periods = int(round(duration / self.control_period))
         counter = [0]
 
-        def control_instant(t_state) -> bool:
-            self.time = t_state
+        def control_instant() -> bool:
             meas = self.measurements()
             s_rod = meas["actuator_length"]
             bad = np.flatnonzero((s_rod < self.length_min) | (s_rod > self.length_max))
@@ -459,36 +484,32 @@ class CoupledPlant:
         def pre_step(mbs_, t):
             k = counter[0]
             counter[0] += 1
-            t_state = k * self.config.step  # start of the coming step (t is its end)
-            self.foot.commit_states(t_state)
-            if k % self.steps_per_period == 0:
-                return control_instant(t_state)
+            self.foot.commit_states(k * h)  # the converged state at the start of the coming step
+            if k % spp == 0:
+                self._periods = k // spp
+                self.time = self._periods * self.control_period
+                return control_instant()
             return True
 
-        mbs.SetPreStepUserFunction(pre_step)
-        s = self.settings
-        s.timeIntegration.startTime = 0.0
-        s.timeIntegration.endTime = n_steps * self.config.step
-        s.timeIntegration.numberOfSteps = n_steps
-        exu.SetWriteToConsole(False)  # Exudyn's solver notes would break "--json = one JSON object on stdout"
+        end = n_periods * self.control_period
+        self.mbs.SetPreStepUserFunction(pre_step)
+        self.settings.timeIntegration.endTime = end
+        self.solver.it.endTime = end
         try:
-            mbs.SolveDynamic(s, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+            with _quiet(self.exu):
+                ok = self.solver.SolveSteps(self.mbs, self.settings)
+            if ok is False and not self.stopped:
+                self._safe_stop("solver", f"Exudyn solve did not converge near t = {self.time:.4f} s")
         except Exception as exc:
             if not self.stopped:  # a pre-step stop is not a solver failure
                 self._safe_stop("solver", f"Exudyn solve failed near t = {self.time:.4f} s: {exc}")
         finally:
-            exu.SetWriteToConsole(True)
+            self.mbs.SetPreStepUserFunction(self.foot.pre_step)
         if not self.stopped:
-            self.time = n_steps * self.config.step
+            self._periods = n_periods
+            self.time = end
             self.foot.commit_states(self.time)
             rows.append(self._row(self.measurements(), self._F_cmd.copy()))
-        # leave the system usable for step(): state as initial conditions, stepping settings back
-        mbs.SetPreStepUserFunction(self.foot.pre_step)
-        state = mbs.systemData.GetSystemState()
-        mbs.systemData.SetSystemState(systemStateList=state, configuration=exu.ConfigurationType.Initial)
-        s.timeIntegration.numberOfSteps = self.steps_per_period
-        self._periods = int(round(self.time / self.control_period))
-        self.solver.InitializeSolver(mbs, s)
         return self._log(rows)
 
     def _row(self, meas, F):
