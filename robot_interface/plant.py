@@ -340,7 +340,7 @@ class CoupledPlant:
         out = self.exu.OutputVariableType
         F = np.asarray(self.mbs.GetObjectOutput(self.strap, out.ForceLocal))
         M = np.asarray(self.mbs.GetObjectOutput(self.strap, out.TorqueLocal))
-        return np.r_[F, M]  # useGlobalFrame=True: joint frame = G; force on body 0 (the foot)
+        return np.concatenate((F, M))  # useGlobalFrame=True: joint frame = G; force on body 0 (the foot)
 
     def measurements(self) -> dict:
         q, qd = self._ee_coordinates()
