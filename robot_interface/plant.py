@@ -23,8 +23,12 @@ Model:
 - Gravity ``gravity_G`` on foot, talus, EE and rods (seated posture: a parameter).
 
 API: ``CoupledPlant(config).simulate(controller, duration, control_period) -> PlantLog`` and the
-stepping interface ``reset()`` / ``step(actuator_forces) -> measurements`` (one control period each);
-``simulate`` is built on ``step``, so both behave the same. A controller (or a ``step`` call) that
+stepping interface ``reset()`` / ``step(actuator_forces) -> measurements`` (one control period each).
+Both advance one persistent Exudyn solver (initialised once in ``reset``) and give the same run to the
+Newton tolerance (tests/test_plant_fast.py). Foot elements: ``PlantConfig.force_path`` = "compiled"
+(default: every ligament and muscle in one native casadi Function as joint torques, inside the
+coupling's GenericODE2, so one user-function call per Newton residual for the whole plant) or the
+per-element connector path ("python" / "symbolic"), kept as the validation model. A controller (or a ``step`` call) that
 gives NaN, wrong shapes or raises, a rod past its stroke limits, or a failing solver is a logged
 safe stop (``log.safety_events``), never a silent wrong number.
 """
