@@ -4,7 +4,9 @@
 2. the minimal-norm holding wrench at the thesis's two poses (Fig 6.8/6.9);
 3. the passive moment ramps (Fig 6.1) and the Table 6.1 activation cases (Fig 6.3);
 4. the ankle stiffness map (9.1);
-5. the optimal path of thesis Table 6.3, its exercise plan, the exports and plots.
+5. the optimal path of thesis Table 6.3 (C_0, C_f, the path, solve time, iterations) with its plots;
+6. an exercise plan inside the robot's workspace, its exports (.mot, .sto, ROS 2, CSV) and plots;
+7. that plan executed on the simulated robot (coupled Exudyn foot + platform, impedance control).
 """
 from __future__ import annotations
 
@@ -18,6 +20,9 @@ from anklerehab.cli import emit_json
 from anklerehab.io import write_json_atomic
 
 THESIS_POSES_DEG = ((30.0, 20.0), (-30.0, -20.0))
+# Table 6.3's end pose (40, 25) deg needs actuator lengths outside the platform's stroke, so the
+# exercise the main job exports and executes is a reachable one (plantarflexion with inversion).
+EXERCISE_TARGET_DEG = (20.0, 10.0)
 
 
 def stiffness_map(model, out: Path) -> dict:
@@ -49,6 +54,58 @@ def stiffness_map(model, out: Path) -> dict:
     plt.close(fig)
     return {"max_asymmetry_Nm_per_rad": asym, "positive_definite_fraction": float(np.mean(det > 0) if det.size else 0.0),
             "K_neutral_Nm_per_rad": np.asarray(model.f_stiffness([0.0, 0.0], model.p_nominal)).tolist()}
+
+
+def table_6_3(model, out: Path, echo) -> dict:
+    """Thesis 6.3.2: neutral -> (40, 25) deg, four segments, end theta_s free within +-5 deg."""
+    from optimize.cli import _plots
+    from optimize.spline_problem import (TABLE_6_3_END, TABLE_6_3_START, TABLE_6_3_WEIGHTS, SplinePathProblem,
+                                         SplineSettings)
+
+    out.mkdir(parents=True, exist_ok=True)
+    problem = SplinePathProblem(model, SplineSettings(n_segments=4, end_free=(False, True)))
+    result = problem.solve(TABLE_6_3_START, TABLE_6_3_END, TABLE_6_3_WEIGHTS)
+    data = result.summary()
+    echo("\noptimal path, thesis Table 6.3 problem (neutral -> (40, 25) deg, end theta_s free +-5 deg):")
+    echo(f"  {result.status}: C_0 = {result.cost_initial:.4g}, C_f = {result.cost_final:.4g}, "
+         f"C_f/C_0 = {result.ratio:.3f} (thesis 0.788), {result.iterations} iterations, {result.solve_time_s:.2f} s")
+    echo("  key points (deg): " + " -> ".join(f"({a:.1f}, {s:.1f})" for a, s in np.degrees(result.keypoints)))
+    echo(f"  path length {np.degrees(result.length_final_rad):.1f} deg (straight line "
+         f"{np.degrees(result.length_initial_rad):.2f} deg); end theta_s {np.degrees(result.end_rad[1]):.1f} deg")
+    if result.success:
+        data["plots"] = [str(f) for f in _plots(out / "table_6_3.json", problem, result, TABLE_6_3_START,
+                                               TABLE_6_3_END, TABLE_6_3_WEIGHTS)]
+    return data
+
+
+def exercise_plan(model, out: Path, echo) -> dict:
+    """An optimal plan to a reachable target, its four exports, and its execution on the simulated robot."""
+    from optimize.cli import run_plan
+    from optimize.export import export_plan
+    from optimize.plan import load_plan
+    from robot_interface.cli_execute import run_execute
+
+    out.mkdir(parents=True, exist_ok=True)
+    target = np.deg2rad(EXERCISE_TARGET_DEG)
+    plan_file = out / "plan.json"
+    data = run_plan((0.0, 0.0), tuple(target), method="spline", segments=4, out=plan_file, model=model)
+    echo(f"\nexercise plan neutral -> {EXERCISE_TARGET_DEG} deg: {data['status']}, cost {data['cost_initial']:.4g} -> "
+         f"{data['cost_final']:.4g}, {data['duration_s']:.2f} s at the robot's control rate -> {plan_file}")
+    plan = load_plan(plan_file)
+    data["exports"] = {}
+    for fmt, suffix in (("mot", ".mot"), ("sto", ".sto"), ("ros2", ".yaml"), ("csv", ".csv")):
+        target_file = out / f"plan{suffix}"
+        export_plan(plan, fmt, target_file)
+        data["exports"][fmt] = str(target_file)
+    echo(f"  exported: {', '.join(Path(f).name for f in data['exports'].values())}")
+    execution = run_execute(plan_file, out / "execution", controller="impedance", mode="passive", model=model)
+    rms = execution["rms_error_deg"]
+    echo(f"  executed on the simulated robot (impedance, passive): rms error x {rms['x']:.2f}, y {rms['y']:.2f}, "
+         f"z {rms['z']:.2f} deg; peak actuator force {execution['peak_actuator_force_N']:.0f} N; "
+         f"peak ligament tension {execution['peak_ligament_tension_N']:.0f} N; "
+         f"{len(execution['safety_events'])} safety events")
+    data["execution"] = execution
+    return data
 
 
 def run_main_job(out: Path, echo=click.echo) -> dict:
@@ -101,6 +158,9 @@ def run_main_job(out: Path, echo=click.echo) -> dict:
 
     summary["stiffness"] = stiffness_map(model, out)
     echo(f"\nankle stiffness at neutral [N m/rad]: {np.round(summary['stiffness']['K_neutral_Nm_per_rad'], 2).tolist()}")
+
+    summary["table_6_3"] = table_6_3(model, out / "table_6_3", echo)
+    summary["exercise"] = exercise_plan(model, out / "plan", echo)
 
     summary["elapsed_s"] = time.perf_counter() - start
     write_json_atomic(out / "summary.json", summary)
