@@ -219,20 +219,24 @@ def _path_length(segments) -> ca.SX:
 
 
 def build_model(anatomy, attachments, constants: ModelConstants | None = None, *, side: str = "right",
-                gravity_G=None, dissipative: bool = True) -> AnkleModel:
+                gravity_G=None, dissipative: bool = True, axes: kinematics.BiaxialAxes | None = None) -> AnkleModel:
     """Assemble the model from an anatomy (geometry.anatomy) and attachment data (geometry.attachments).
+
+    ``axes`` replaces the anatomy's joint axes, e.g. ``BiaxialAxes.from_tilts(rho, x_A, x_S)`` (the Ch 4
+    tilt-angle parameterisation) or axes identified from measurements (robot_interface.identification).
 
     ``dissipative=False`` gives a conservative variant for energy checks: ligaments purely elastic
     (F_lig, no viscoelastic state change) and no muscle forces; the state layout is unchanged.
     """
     constants = constants or load_model_constants()
-    ankle = anatomy.joint("ankle")
-    subtalar = anatomy.joint("subtalar")
-    axes = kinematics.BiaxialAxes.from_axes(
-        np.asarray(ankle.axis_G, float), np.asarray(ankle.position_G, float),
-        np.asarray(subtalar.axis_G, float), np.asarray(subtalar.position_G, float),
-        source="myo-sim joints ankle_angle_r (negated: + = plantarflexion) and subtalar_angle_r",
-    )
+    if axes is None:
+        ankle = anatomy.joint("ankle")
+        subtalar = anatomy.joint("subtalar")
+        axes = kinematics.BiaxialAxes.from_axes(
+            np.asarray(ankle.axis_G, float), np.asarray(ankle.position_G, float),
+            np.asarray(subtalar.axis_G, float), np.asarray(subtalar.position_G, float),
+            source="myo-sim joints ankle_angle_r (negated: + = plantarflexion) and subtalar_angle_r",
+        )
     inertia = anatomy.foot_inertia
     gravity = np.asarray(constants.gravity_G if gravity_G is None else gravity_G, float)
 

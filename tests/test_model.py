@@ -148,3 +148,20 @@ def test_thesis_wrench_poses_order_of_magnitude(model):
     assert 5.0 < m_pro < 200.0
     # forces are small next to the moments (metre lever arms), as in the thesis captions
     assert np.linalg.norm([pro["Fx"], pro["Fy"], pro["Fz"]]) < 0.2 * m_pro
+
+
+def test_model_with_tilt_parameterised_axes(model):
+    """The Ch 4 tilt parameterisation as an option: Table 4.3 tilts through the same joint centres."""
+    from geometry.anatomy import load_default_anatomy
+    from geometry.attachments import load_attachments
+    from biomech.kinematics import TILTS_TABLE_4_3, BiaxialAxes
+
+    axes = BiaxialAxes.from_tilts(TILTS_TABLE_4_3, model.axes.point_ankle_G, model.axes.point_subtalar_G)
+    tilted = build_model(load_default_anatomy(), load_attachments(), load_model_constants(), axes=axes)
+    np.testing.assert_allclose(tilted.axes.axis_ankle_G, axes.axis_ankle_G)
+    # same data, different kinematics: identical at neutral, different away from it
+    q0, q1 = np.zeros(2), np.deg2rad([20.0, 10.0])
+    L0 = np.asarray(model.f_lengths(q0, model.p_nominal)[0])
+    np.testing.assert_allclose(np.asarray(tilted.f_lengths(q0, model.p_nominal)[0]), L0, atol=1e-12)
+    assert not np.allclose(np.asarray(tilted.f_lengths(q1, model.p_nominal)[0]),
+                           np.asarray(model.f_lengths(q1, model.p_nominal)[0]), atol=1e-4)
