@@ -137,6 +137,7 @@ class AnkleModel:
     f_mass_matrix: ca.Function = field(default=None, repr=False)
     f_energy: ca.Function = field(default=None, repr=False)
     f_static_lce: ca.Function = field(default=None, repr=False)
+    f_rhs_passive: ca.Function = field(default=None, repr=False)  # (x=[q, qd, delta2], w_ext, p) -> (x_dot, f_lig, f_mus)
 
     # -- sizes and indices -------------------------------------------------------------
     @property
@@ -502,7 +503,17 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
     potential_gravity = -m_f * ca.dot(g, x_com)
     f_energy = ca.Function("foot_energy", [q, qd], [kinetic, potential_gravity], ["q", "qd"], ["kinetic", "potential_gravity"])
 
+    # Relaxed-patient reduction for optimal control: the muscle fibre dynamics (time constants of a
+    # few ms) are far faster than an exercise (s), so each passive MTU carries its static force; the
+    # state is [q, qdot, delta2]. Same expressions as above, with f_mus = the static passive force.
+    x_passive = ca.vertcat(q, qd, delta2)
+    Q_passive = -(ca.mtimes(J_lig.T, f_lig) + ca.mtimes(J_mus.T, f_mus_static)) + Q_gravity + ca.mtimes(G_w, w_ext)
+    x_dot_passive = ca.vertcat(qd, ca.solve(M, Q_passive - bias), delta2_dot)
+    f_rhs_passive = ca.Function("ankle_rhs_passive", [x_passive, w_ext, p], [x_dot_passive, f_lig, f_mus_static],
+                                ["x", "w_ext", "p"], ["x_dot", "f_lig", "f_mus"])
+
     return dict(
+        f_rhs_passive=f_rhs_passive,
         f_lengths=f_lengths, f_moment_arms=f_moment_arms, f_static=f_static, f_foot_rotation=f_foot_rotation,
         f_interaction_point=f_interaction_point, f_rhs=f_rhs, f_element_forces=f_element_forces,
         f_stiffness=f_stiffness, f_mass_matrix=f_mass_matrix, f_energy=f_energy, f_static_lce=f_static_lce,

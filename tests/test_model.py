@@ -165,3 +165,18 @@ def test_model_with_tilt_parameterised_axes(model):
     np.testing.assert_allclose(np.asarray(tilted.f_lengths(q0, model.p_nominal)[0]), L0, atol=1e-12)
     assert not np.allclose(np.asarray(tilted.f_lengths(q1, model.p_nominal)[0]),
                            np.asarray(model.f_lengths(q1, model.p_nominal)[0]), atol=1e-4)
+
+
+def test_passive_reduction_equals_full_dynamics_at_static_fibre_lengths(model):
+    """The relaxed-patient reduction for optimal control: with l_ce at static equilibrium (activation
+    0) the full model's accelerations and ligament-state rates equal the reduced model's."""
+    for q in random_poses(model, 5):
+        qd = RNG.normal(size=2) * 0.5
+        delta2 = RNG.uniform(0.0, 0.002, size=model.n_lig)
+        w = RNG.normal(size=6)
+        x_full = model.neutral_state(q)
+        x_full[2:4] = qd
+        x_full[4:4 + model.n_lig] = delta2
+        full = np.asarray(model.f_rhs(x_full, np.zeros(model.n_mus), w, model.p_nominal)).ravel()
+        reduced = np.asarray(model.f_rhs_passive(np.concatenate([q, qd, delta2]), w, model.p_nominal)[0]).ravel()
+        np.testing.assert_allclose(reduced, full[: 4 + model.n_lig], rtol=1e-9, atol=1e-9)
