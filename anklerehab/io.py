@@ -53,3 +53,21 @@ def sha256_file(path: str | os.PathLike) -> str:
         for block in iter(lambda: handle.read(1 << 16), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def read_yaml(path: str | os.PathLike, what: str = "data file"):
+    """Parse a YAML file, turning a missing, unreadable or corrupt file into one ``DataFileError``
+    that names the file (callers validate the content)."""
+    import yaml
+
+    from anklerehab.errors import DataFileError
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DataFileError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise DataFileError(f"{path}: corrupt or truncated YAML in {what}: {str(exc).splitlines()[0]}") from None

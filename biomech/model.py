@@ -22,9 +22,9 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
-import yaml
 
 from anklerehab.errors import DataFileError, ModelRangeError
+from anklerehab.io import read_yaml
 from biomech import kinematics, ligament, muscle
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
@@ -55,10 +55,7 @@ class ModelConstants:
 
 def load_model_constants(path: str | Path = MODEL_DATA_FILE) -> ModelConstants:
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise DataFileError(f"{path}: cannot read model constants ({exc})") from exc
+    data = read_yaml(path, "model constants")
     if not isinstance(data, dict) or data.get("schema") != "anklerehab.model":
         raise DataFileError(f"{path}: not an anklerehab.model file (field 'schema')")
     if data.get("version") != 1:

@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from anklerehab.errors import AnkleRehabError, DataFileError
-from anklerehab.io import atomic_write
+from anklerehab.io import atomic_write, read_yaml
 
 SCHEMA = "anklerehab.attachments"
 VERSION = 1
@@ -467,15 +467,7 @@ def parse_attachments(data, file: str = "<data>") -> AttachmentSet:
 def load_attachments(path: str | Path | None = None) -> AttachmentSet:
     """Load and validate an attachment file (default: the package's ``data/attachments.yaml``)."""
     p = Path(path) if path is not None else DEFAULT_PATH
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DataFileError(f"{p}: cannot read attachment file: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise DataFileError(f"{p}: corrupt YAML: {exc}".replace("\n", " ")) from None
-    return parse_attachments(data, str(p))
+    return parse_attachments(read_yaml(p, "attachment file"), str(p))
 
 
 def make_element(name: str, kind: str, points: Iterable[PathPoint], params: Mapping[str, Param],

@@ -242,15 +242,10 @@ def _entry(doc, path, section, name, shape=None):
 
 def load_actuator_data(path: str | Path | None = None) -> ActuatorData:
     """Read and validate ``data/actuators.yaml`` (or a user file with the same schema)."""
-    import yaml
+    from anklerehab.io import read_yaml
 
     path = Path(path) if path is not None else DEFAULT_DATA_PATH
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise DataFileError(f"{path}: file not found") from None
-    except yaml.YAMLError as exc:
-        raise DataFileError(f"{path}: not valid YAML ({exc})") from None
+    doc = read_yaml(path, "actuator data")
     if not isinstance(doc, dict) or doc.get("schema") != "anklerehab.actuators":
         raise DataFileError(f"{path}: schema must be 'anklerehab.actuators'")
     if doc.get("version") != 1:

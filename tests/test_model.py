@@ -180,3 +180,20 @@ def test_passive_reduction_equals_full_dynamics_at_static_fibre_lengths(model):
         full = np.asarray(model.f_rhs(x_full, np.zeros(model.n_mus), w, model.p_nominal)).ravel()
         reduced = np.asarray(model.f_rhs_passive(np.concatenate([q, qd, delta2]), w, model.p_nominal)[0]).ravel()
         np.testing.assert_allclose(reduced, full[: 4 + model.n_lig], rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("schema: anklerehab.model\nversion: [1\n", "corrupt or truncated YAML"),
+    ("schema: anklerehab.model\nversion: 2\n", "'version' = 2, supported: 1"),
+    ("schema: something.else\n", "not an anklerehab.model file"),
+])
+def test_bad_model_constants_file_is_refused(tmp_path, text, message):
+    from anklerehab.errors import DataFileError
+
+    path = tmp_path / "model.yaml"
+    path.write_text(text)
+    with pytest.raises(DataFileError, match=message) as info:
+        load_model_constants(path)
+    assert str(path) in str(info.value)
+    with pytest.raises(DataFileError, match="cannot read model constants"):
+        load_model_constants(tmp_path / "missing.yaml")
