@@ -75,6 +75,8 @@ class PlantConfig:
     gravity_G: tuple | None = None  # default: data/platform.yaml dynamics.gravity (shank vertical, +z down)
     q0: tuple = (0.0, 0.0)  # initial joint angles of the foot (rad); EE follows through the strap
     step: float = 1e-3  # integration step (s)
+    newton_tolerance: float = 1e-8  # Exudyn's Newton relative tolerance (1e-8: the reference runs; the
+    # benchmark's 1e-4 moves the angles by < 0.01 deg over 1 s, tests/test_plant_speed.py)
     friction: bool = True  # rod friction (7.67) with data/actuators.yaml friction values
     force_path: str = "compiled"  # foot elements: "compiled" (one native Function, joint torques) or the
     # per-element connector path with "python" / "symbolic" user functions (the validation model)
@@ -101,6 +103,8 @@ class PlantConfig:
                 raise AnkleRehabError(f"gravity_G = {self.gravity_G!r}: need 3 finite values, |g| <= 20 m/s^2")
         if self.force_path not in (None, "compiled", "python", "symbolic"):
             raise AnkleRehabError(f"force_path = {self.force_path!r}: allowed compiled, python, symbolic")
+        if not (np.isfinite(self.newton_tolerance) and 1e-12 <= self.newton_tolerance <= 1e-3):
+            raise AnkleRehabError(f"newton_tolerance = {self.newton_tolerance!r}: allowed [1e-12, 1e-3]")
         if not (np.isfinite(self.step) and 1e-5 <= self.step <= 5e-3):
             raise AnkleRehabError(f"step = {self.step!r} s: allowed [1e-5, 5e-3] s")
         return self
@@ -225,6 +229,78 @@ class CoupledPlant:
         self._n_coupling_jac = _NativeCall(jac_dense, compile_native(jac_dense, cache))
         self._n_measure = _NativeCall(self.f_measure, compile_native(self.f_measure, cache))
 
+    def _fast_functions(self):
+        """Native Functions of the compiled path, built once per plant (the foot's CompiledJointForces
+        is cached per process, so every reset gives the same expressions):
+        - residual(x, xd, F_act, z, h) -> f (22): coupling and foot node forces in ONE call per Newton
+          residual (x, xd: [EE (6), rods (4), talus (6), foot (6)] node coordinates);
+        - jacobian(x, xd, F_act, z, h, a, b) -> -(a df/dx + b df/dxd) (22 x 22), Exudyn's sign;
+        - commit(x, xd, z, h) -> z_new: the element-state update of every step;
+        - record(x, xd, z, h) -> z_new, T (tensions at z_new), l, l_dot, F_cell, EE / foot Euler angles,
+          foot q: one call per control instant (commit + measurements + log row)."""
+        jf = self.foot.joint_forces
+        if getattr(self, "_fast_owner", None) is jf:
+            return self._fast
+        n_el = jf.f_nodes.nnz_in(2)
+        x, xd, F, z, h = (ca.SX.sym(n, k) for n, k in (("x", 22), ("xd", 22), ("F_act", 4), ("z", n_el), ("h", 1)))
+        a, b = ca.SX.sym("a"), ca.SX.sym("b")
+        f_nodes = jf.f_nodes(x[10:], xd[10:], z, h)
+        f = ca.vertcat(self.f_coupling(x[:10], xd[:10], F), f_nodes[0])
+        J = -(a * ca.jacobian(f, x) + b * ca.jacobian(f, xd))
+        z_new = f_nodes[1]
+        T_new = jf.f_nodes(x[10:], xd[10:], z_new, 0.0)[2]
+        meas = self.f_measure(x[:10], xd[:10], x[16:22])
+        fns = {"residual": ca.Function("plant_residual", [x, xd, F, z, h], [ca.densify(f)]),
+               "jacobian": ca.Function("plant_residual_jac", [x, xd, F, z, h, a, b], [ca.densify(J)]),
+               "commit": ca.Function("plant_commit", [x, xd, z, h], [ca.densify(z_new)]),
+               "record": ca.Function("plant_record", [x, xd, z, h],
+                                     [ca.densify(v) for v in (z_new, T_new, *meas)])}
+        self._fast = {k: _NativeCall(fn, compile_native(fn, self.config.cache_dir)) for k, fn in fns.items()}
+        self._fast_owner = jf
+        return self._fast
+
+    def _residual_callbacks(self, nq):
+        """force and Jacobian user functions of the coupling GenericODE2 (plus the foot's joint forces on
+        the compiled path), with the foot's committed element states."""
+        foot = self.foot
+        if foot.force_path != "compiled":
+            nf, nj = self._n_coupling, self._n_coupling_jac
+            self._F_cmd = nf.ins[2]
+
+            def force_uf(mbs_, t, itemNumber, q, q_t):
+                nf.ins[0][:], nf.ins[1][:] = q, q_t
+                nf()
+                return nf.outs[0]
+
+            def jac_uf(mbs_, t, itemNumber, q, q_t, fODE2, fODE2_t):
+                nj.ins[0][:], nj.ins[1][:], nj.ins[2][:] = q, q_t, self._F_cmd
+                Jq, Jqd = nj()
+                return -(fODE2 * Jq + fODE2_t * Jqd)  # Exudyn's sign: Jacobian of the negative force
+
+            return force_uf, jac_uf
+        fast = self._fast_functions()
+        res, jac = fast["residual"], fast["jacobian"]
+        self._F_cmd = res.ins[2]  # the held command is read in place by every residual
+        r_x, r_xd, r_z, r_h = res.ins[0], res.ins[1], res.ins[3], res.ins[4]
+        r_out = res.outs[0]
+
+        # The foot's committed states (z, t_n) live in the ExudynFoot (its pre-step / commit_states
+        # update them in place); h = t - t_n as in ExudynFoot.compiled_callbacks.
+        def force_uf(mbs_, t, itemNumber, q, q_t):
+            r_x[:], r_xd[:], r_z[:] = q, q_t, foot._z
+            r_h[0] = 0.0 if foot._static_mode else t - foot._t_n
+            res()
+            return r_out
+
+        def jac_uf(mbs_, t, itemNumber, q, q_t, fODE2, fODE2_t):
+            ins = jac.ins
+            ins[0][:], ins[1][:], ins[2][:], ins[3][:] = q, q_t, self._F_cmd, foot._z
+            ins[4][0] = 0.0 if foot._static_mode else t - foot._t_n
+            ins[5][0], ins[6][0] = fODE2, fODE2_t
+            return jac()[0]
+
+        return force_uf, jac_uf
+
     def _rod_ref(self) -> np.ndarray:
         return np.linalg.norm(self.P_G0 - self.B_G, axis=1)
 
@@ -269,28 +345,11 @@ class CoupledPlant:
                                                     initialCoordinates=list(l0 - self._rod_ref()),
                                                     initialCoordinates_t=[0.0] * 4))
         self._F_cmd = np.zeros(4)
-        nf, nj = self._n_coupling, self._n_coupling_jac
         nodes = [self.ee_node, self.rod_node]
         if self.foot.force_path == "compiled":
             nodes += [self.foot.talus_node, self.foot.foot_node]
-            foot_f, foot_jac = self.foot.compiled_callbacks()
         nq = 6 * len(nodes) - 2
-        f_out, Jq, Jqd = np.zeros(nq), np.zeros((nq, nq)), np.zeros((nq, nq))
-
-        def force_uf(mbs_, t, itemNumber, q, q_t):
-            nf.ins[0][:], nf.ins[1][:], nf.ins[2][:] = q[:10], q_t[:10], self._F_cmd
-            f_out[:10] = nf()[0].ravel()
-            if nq > 10:
-                f_out[10:] = foot_f(q[10:], q_t[10:], t)
-            return f_out
-
-        def jac_uf(mbs_, t, itemNumber, q, q_t, fODE2, fODE2_t):
-            nj.ins[0][:], nj.ins[1][:], nj.ins[2][:] = q[:10], q_t[:10], self._F_cmd
-            Jq[:10, :10], Jqd[:10, :10] = nj()
-            if nq > 10:  # the foot and the coupling share no coordinates: block diagonal
-                Jq[10:, 10:], Jqd[10:, 10:] = foot_jac(q[10:], q_t[10:], t)
-            return -(fODE2 * Jq + fODE2_t * Jqd)  # Exudyn's sign: Jacobian of the negative force
-
+        force_uf, jac_uf = self._residual_callbacks(nq)
         M = np.zeros((nq, nq))
         M[6:10, 6:10] = np.eye(4) * self.m_rod
         self.coupling = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=M,
@@ -315,6 +374,7 @@ class CoupledPlant:
         s.timeIntegration.verboseMode = 0
         s.timeIntegration.generalizedAlpha.spectralRadius = 0.8
         s.timeIntegration.newton.useModifiedNewton = True
+        s.timeIntegration.newton.relativeTolerance = float(cfg.newton_tolerance)
         s.solution.file.write = False
         s.solution.sensors.writePeriod = 1e9
         s.show.statistics = False
@@ -326,6 +386,12 @@ class CoupledPlant:
         self.time = 0.0
         self._periods = 0  # time = periods * control_period (no drift from summing)
         self.foot.reset_time(0.0)
+        # ODE2 indices of [EE (6), rods (4), talus (6), foot (6)] in Exudyn's system vector
+        self._ode2_index = np.concatenate([np.arange(6) + mbs.GetNodeODE2Index(self.ee_node),
+                                           np.arange(4) + mbs.GetNodeODE2Index(self.rod_node)]
+                                          + ([np.arange(6) + mbs.GetNodeODE2Index(self.foot.talus_node),
+                                              np.arange(6) + mbs.GetNodeODE2Index(self.foot.foot_node)]
+                                             if self.foot.force_path == "compiled" else []))
         self.stopped = False
         self.stop_reason = None
         self.safety_events = []
@@ -445,54 +511,57 @@ class CoupledPlant:
         One SolveSteps call of the persistent solver with the controller in the pre-step function
         (Exudyn's SolveSteps requests a fresh Newton Jacobian at every call, so one call per run keeps
         the modified-Newton Jacobian across control periods; ``step`` pays one Jacobian per period).
-        Same checks and safe stops as ``step``; the plant stays usable for ``step`` afterwards."""
+        The log is written into preallocated arrays; on the compiled path each step's state commit is
+        one native call and each control instant (commit, measurements, tensions) one more. The
+        measurement dict given to the controller holds read-only views of the log row (copy to
+        keep). Same checks and safe stops as ``step``; the plant stays usable for ``step`` afterwards."""
         if not (np.isfinite(duration) and duration > 0):
             raise AnkleRehabError(f"duration = {duration!r} s: must be > 0")
         self.reset(q0, control_period)
-        rows = []
         h, spp = self.config.step, self.steps_per_period
         n_periods = int(round(duration / self.control_period))
+        buf = _LogBuffers(n_periods + 1, self.n, self.model.n_lig, self.model.n_mus)
+        record = self._recorder(buf)
+        commit = self._committer()
         counter = [0]
+        lmin, lmax, fmax = self.length_min, self.length_max, self.force_max
 
-        def control_instant() -> bool:
-            meas = self.measurements()
-            s_rod = meas["actuator_length"]
-            bad = np.flatnonzero((s_rod < self.length_min) | (s_rod > self.length_max))
-            if bad.size:
-                i = int(bad[0])
-                self._safe_stop("stroke limit", f"actuator {i + 1} length {s_rod[i]:.4f} m is past its stroke limits "
-                                                f"[{self.length_min[i]:.4f}, {self.length_max[i]:.4f}] m")
-                rows.append(self._row(meas, np.zeros(self.n)))
+        def control_instant(t) -> bool:
+            i = buf.rows
+            meas = record(t)
+            s_rod = buf.actuator_length[i]
+            if np.any((s_rod < lmin) | (s_rod > lmax)):
+                j = int(np.flatnonzero((s_rod < lmin) | (s_rod > lmax))[0])
+                self._safe_stop("stroke limit", f"actuator {j + 1} length {s_rod[j]:.4f} m is past its stroke limits "
+                                                f"[{lmin[j]:.4f}, {lmax[j]:.4f}] m")
                 return False
             try:
-                command = controller(meas["time"], meas)
+                command = controller(t, meas)
             except Exception as exc:  # a controller bug is a safe stop, not a crash mid-experiment
                 self._safe_stop("controller error", f"controller raised {type(exc).__name__}: {exc}")
-                rows.append(self._row(meas, np.zeros(self.n)))
                 return False
             F, problem = self._check_command(command)
             if problem:
                 self._safe_stop("bad command", problem)
-                rows.append(self._row(meas, np.zeros(self.n)))
                 return False
-            over = np.abs(F) > self.force_max
-            if np.any(over):
-                self.safety_events.append({"time": float(self.time), "kind": "force limit",
+            if np.any(np.abs(F) > fmax):
+                over = np.abs(F) > fmax
+                self.safety_events.append({"time": float(t), "kind": "force limit",
                                            "reason": f"actuators {np.flatnonzero(over) + 1} commanded beyond "
-                                                     f"+-{self.force_max:g} N", "action": "saturated"})
-                F = np.clip(F, -self.force_max, self.force_max)
+                                                     f"+-{fmax:g} N", "action": "saturated"})
+                F = np.clip(F, -fmax, fmax)
             self._F_cmd[:] = F
-            rows.append(self._row(meas, F))
+            buf.force_command[i] = F
             return True
 
         def pre_step(mbs_, t):
             k = counter[0]
             counter[0] += 1
-            self.foot.commit_states(k * h)  # the converged state at the start of the coming step
             if k % spp == 0:
                 self._periods = k // spp
-                self.time = self._periods * self.control_period
-                return control_instant()
+                self.time = t_k = self._periods * self.control_period
+                return control_instant(t_k)  # commits the states at t_k, the start of the coming step
+            commit(k * h)  # the converged state at the start of the coming step
             return True
 
         end = n_periods * self.control_period
@@ -512,27 +581,112 @@ class CoupledPlant:
         if not self.stopped:
             self._periods = n_periods
             self.time = end
-            self.foot.commit_states(self.time)
-            rows.append(self._row(self.measurements(), self._F_cmd.copy()))
-        return self._log(rows)
+            i = buf.rows
+            record(end)
+            buf.force_command[i] = self._F_cmd
+        return buf.log(self)
 
-    def _row(self, meas, F):
-        forces = self.element_forces()
-        return (meas, np.asarray(F, float), forces)
+    def _committer(self):
+        """commit(t): advance the foot's element states to t with the current (converged) state."""
+        foot = self.foot
+        if foot.force_path != "compiled":
+            return foot.commit_states
+        c = self._fast_functions()["commit"]
+        x, xd, z, hh = c.ins
+        z_out = c.outs[0]
+        sd, idx = self.mbs.systemData, self._ode2_index
 
-    def _log(self, rows) -> PlantLog:
-        n_lig = self.model.n_lig
+        def commit(t):
+            dt = 0.0 if foot._static_mode else t - foot._t_n
+            if dt > 0.0:
+                x[:] = sd.GetODE2Coordinates()[idx]
+                xd[:] = sd.GetODE2Coordinates_t()[idx]
+                z[:] = foot._z
+                hh[0] = dt
+                c()
+                foot._z[:] = z_out
+            foot._t_n = float(t)
 
-        def col(key):
-            return np.array([r[0][key] for r in rows])
+        return commit
 
+    def _recorder(self, buf):
+        """record(t) -> measurement dict: commit the element states to t and write the measurements and
+        tensions into the next row of ``buf`` (the dict's arrays are views of that row)."""
+        foot, n_lig = self.foot, self.model.n_lig
+        out, get_obj = self.exu.OutputVariableType, self.mbs.GetObjectOutput
+        strap = self.strap
+        rod_ref = self._rod_ref()
+
+        def finish(i, t):
+            buf.time[i] = t
+            buf.interaction_wrench[i, :3] = get_obj(strap, out.ForceLocal)
+            buf.interaction_wrench[i, 3:] = get_obj(strap, out.TorqueLocal)
+            buf.rows = i + 1
+            return {"time": t, "actuator_length": buf.actuator_length[i], "actuator_velocity": buf.actuator_velocity[i],
+                    "load_cell_force": buf.load_cell_force[i], "ee_euler_xyz": buf.ee_euler_xyz[i],
+                    "foot_euler_xyz": buf.foot_euler_xyz[i], "foot_q": buf.foot_q[i],
+                    "interaction_wrench": buf.interaction_wrench[i], "stopped": self.stopped}
+
+        if foot.force_path != "compiled":
+            def record_generic(t):
+                i = buf.rows
+                foot.commit_states(t)
+                m = self.measurements()
+                for key in ("actuator_length", "actuator_velocity", "load_cell_force", "ee_euler_xyz",
+                            "foot_euler_xyz", "foot_q"):
+                    getattr(buf, key)[i] = m[key]
+                T = self.element_forces()
+                buf.ligament_tension[i], buf.muscle_force[i] = T[:n_lig], T[n_lig:]
+                return finish(i, t)
+
+            return record_generic
+
+        rec = self._fast_functions()["record"]
+        x, xd, z, hh = rec.ins
+        z_new, T, l, l_dot, F_cell, ee_euler, foot_euler, foot_q = rec.outs
+        sd, idx = self.mbs.systemData, self._ode2_index
+
+        def record(t):
+            i = buf.rows
+            Q, Qd = sd.GetODE2Coordinates()[idx], sd.GetODE2Coordinates_t()[idx]
+            x[:], xd[:], z[:] = Q, Qd, foot._z
+            dt = 0.0 if foot._static_mode else t - foot._t_n
+            hh[0] = max(dt, 0.0)
+            rec()
+            if dt > 0.0:
+                foot._z[:] = z_new
+            foot._t_n = float(t)
+            buf.ligament_tension[i], buf.muscle_force[i] = T[:n_lig], T[n_lig:]
+            buf.actuator_length[i] = Q[6:10] + rod_ref
+            buf.actuator_velocity[i] = Qd[6:10]
+            buf.load_cell_force[i] = F_cell
+            buf.ee_euler_xyz[i], buf.foot_euler_xyz[i], buf.foot_q[i] = ee_euler, foot_euler, foot_q
+            return finish(i, t)
+
+        return record
+
+
+class _LogBuffers:
+    """Preallocated log rows of a simulate() run; ``rows`` counts the rows written."""
+
+    def __init__(self, n, n_act, n_lig, n_mus):
+        self.rows = 0
+        self.time = np.zeros(n)
+        for key, width in (("ee_euler_xyz", 3), ("foot_euler_xyz", 3), ("foot_q", 2), ("actuator_length", n_act),
+                           ("actuator_velocity", n_act), ("force_command", n_act), ("load_cell_force", n_act),
+                           ("ligament_tension", n_lig), ("muscle_force", n_mus), ("interaction_wrench", 6)):
+            setattr(self, key, np.zeros((n, width)))
+
+    def log(self, plant) -> PlantLog:
+        r = self.rows
         return PlantLog(
-            time=col("time"), ee_euler_xyz=col("ee_euler_xyz"), foot_euler_xyz=col("foot_euler_xyz"),
-            foot_q=col("foot_q"), actuator_length=col("actuator_length"), actuator_velocity=col("actuator_velocity"),
-            force_command=np.array([r[1] for r in rows]), load_cell_force=col("load_cell_force"),
-            ligament_tension=np.array([r[2][:n_lig] for r in rows]), muscle_force=np.array([r[2][n_lig:] for r in rows]),
-            interaction_wrench=col("interaction_wrench"), ligament_names=self.model.ligament_names,
-            muscle_names=self.model.muscle_names, safety_events=list(self.safety_events), stopped=self.stopped)
+            time=self.time[:r].copy(), ee_euler_xyz=self.ee_euler_xyz[:r].copy(),
+            foot_euler_xyz=self.foot_euler_xyz[:r].copy(), foot_q=self.foot_q[:r].copy(),
+            actuator_length=self.actuator_length[:r].copy(), actuator_velocity=self.actuator_velocity[:r].copy(),
+            force_command=self.force_command[:r].copy(), load_cell_force=self.load_cell_force[:r].copy(),
+            ligament_tension=self.ligament_tension[:r].copy(), muscle_force=self.muscle_force[:r].copy(),
+            interaction_wrench=self.interaction_wrench[:r].copy(), ligament_names=plant.model.ligament_names,
+            muscle_names=plant.model.muscle_names, safety_events=list(plant.safety_events), stopped=plant.stopped)
 
 
 # ------------------------------------------------------------------------------------------------
