@@ -1,11 +1,16 @@
-"""The coupled foot + platform plant: 10 s simulated at a 1 ms step (control period 1 ms) with all 11
-ligaments and 10 muscles, joint-space PD holding neutral then a slow sinusoid. Three force paths for
-the foot's elements: the compiled path (all elements in one native casadi Function with its exact
-Jacobian, applied as joint torques) and the per-element connector path with Python or symbolic (C++)
-user functions. Prints the wall times, the ratios, the real-time factor of each and whether the
-full plant (compiled, the plant's default) runs >= 10x faster than real time.
+"""The coupled foot + platform plant: 10 s simulated at a 1 ms integration step with all 11 ligaments
+and 10 muscles, joint-space PD holding neutral then a slow sinusoid.
 
-Run: python -m bench plant   (or python bench/bench_plant.py [seconds] [paths, comma separated])
+Force paths for the foot's elements: "compiled" (all elements in one native casadi Function with its
+exact Jacobian, applied as joint torques; the plant's default) and the per-element connector path with
+"symbolic" (C++) or "python" user functions. Settings, each named in the output:
+- Newton relative tolerance: the plant's default 1e-8 and the benchmark's 1e-5 (tests/test_plant_speed.py:
+  angles within 2e-4 deg, tensions within 0.2 % of a 1e-9 reference over 1 s);
+- control period of the benchmark controller: every 1 ms integration step, and the thesis's 3 ms outer
+  loop (the integration step stays 1 ms).
+Prints wall times (best of ``repeats``), the real-time factor of each setting, the path ratios and
+whether the full plant (compiled) runs >= 10x faster than real time. Run:
+python -m bench plant   (or python bench/bench_plant.py [seconds] [paths, comma separated] [repeats])
 """
 from __future__ import annotations
 
@@ -19,41 +24,69 @@ from robot_interface.plant import CoupledPlant, JointSpacePD, PlantConfig, hold_
 DURATION_S = 10.0
 STEP_S = 1e-3
 PATHS = ("compiled", "symbolic", "python")
+BENCH_TOLERANCE = 1e-5
+DEFAULT_TOLERANCE = PlantConfig().newton_tolerance
 TARGET = 10.0
 
 
-def _run(force_path: str, duration: float) -> tuple[float, object]:
-    plant = CoupledPlant(PlantConfig(force_path=force_path, step=STEP_S))
+def _run(force_path: str, duration: float, tol: float, control_period: float, repeats: int) -> tuple[float, object]:
+    plant = CoupledPlant(PlantConfig(force_path=force_path, step=STEP_S, newton_tolerance=tol))
     controller = JointSpacePD(plant, hold_then_sinusoid(hold=1.0, amplitude_deg=(15.0, 8.0, 0.0), period=4.0))
-    plant.simulate(controller, 10 * STEP_S, control_period=STEP_S)  # warm-up: compiled libraries, caches
-    t0 = time.perf_counter()
-    log = plant.simulate(controller, duration, control_period=STEP_S)
-    return time.perf_counter() - t0, log
+    plant.simulate(controller, 10 * control_period, control_period=control_period)  # warm-up: libraries, caches
+    best, log = np.inf, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        log = plant.simulate(controller, duration, control_period=control_period)
+        best = min(best, time.perf_counter() - t0)
+    return best, log
 
 
-def main(duration: float = DURATION_S, paths=PATHS) -> dict:
-    wall, logs = {}, {}
+def main(duration: float = DURATION_S, paths=PATHS, repeats: int = 3) -> dict:
+    cases = []  # (label, path, tolerance, control period, repeats)
     for path in paths:
-        wall[path], logs[path] = _run(path, duration)
-        print(f"{path:>8} force path: {duration:.1f} s simulated in {wall[path]:.2f} s wall "
-              f"(real-time factor {duration / wall[path]:.2f}x, {wall[path] / (duration / STEP_S) * 1e6:.0f} us per "
-              f"1 ms step){'  STOPPED: ' + str(logs[path].safety_events[-1]) if logs[path].stopped else ''}",
+        if path == "compiled":
+            cases += [("compiled", path, DEFAULT_TOLERANCE, STEP_S, repeats),
+                      ("compiled", path, BENCH_TOLERANCE, STEP_S, repeats),
+                      ("compiled", path, BENCH_TOLERANCE, 3 * STEP_S, repeats)]
+        else:  # the connector paths take ~10x longer: one timed run each
+            cases += [(path, path, BENCH_TOLERANCE, STEP_S, 1)]
+    print(f"coupled plant, {duration:g} s simulated, integration step {STEP_S * 1e3:g} ms, all ligaments and "
+          f"muscles; wall time best of {repeats} (compiled) / 1 (connector paths)")
+    out, wall, logs = {}, {}, {}
+    for label, path, tol, cp, n in cases:
+        key = f"{label}_tol{tol:.0e}_control{cp * 1e3:g}ms"
+        wall[key], logs[key] = _run(path, duration, tol, cp, n)
+        rt = duration / wall[key]
+        out[f"{key}_s"], out[f"{key}_real_time_factor"] = wall[key], rt
+        stop = f"  STOPPED: {logs[key].safety_events[-1]}" if logs[key].stopped else ""
+        print(f"{label:>8} force path, Newton tol {tol:.0e}, controller every {cp * 1e3:g} ms: {wall[key]:.2f} s wall, "
+              f"real-time factor {rt:.1f}x ({wall[key] / (duration / STEP_S) * 1e6:.0f} us per 1 ms step){stop}",
               flush=True)
-    out = {f"{p}_s": wall[p] for p in paths}
-    out.update({f"{p}_real_time_factor": duration / wall[p] for p in paths})
-    for a, b in (("python", "symbolic"), ("python", "compiled"), ("symbolic", "compiled")):
-        if a in wall and b in wall:
-            diff = np.rad2deg(np.max(np.abs(logs[a].ee_euler_xyz - logs[b].ee_euler_xyz)))
-            out[f"ratio_{a}_{b}"] = wall[a] / wall[b]
-            print(f"ratio {a} / {b}: {wall[a] / wall[b]:.2f}x; max EE angle difference: {diff:.2e} deg")
-    if "compiled" in wall:
-        rt = duration / wall["compiled"]
-        out["real_time_factor"] = rt
-        print(f"real-time factor of the full plant (compiled, the default): {rt:.2f}x  "
-              f"(target >= {TARGET:g}x: {'met' if rt >= TARGET else 'NOT met'})")
+    ref = f"compiled_tol{BENCH_TOLERANCE:.0e}_control1ms"
+    for path in ("symbolic", "python"):
+        key = f"{path}_tol{BENCH_TOLERANCE:.0e}_control1ms"
+        if key in wall and ref in wall:
+            diff = np.rad2deg(np.max(np.abs(logs[key].ee_euler_xyz - logs[ref].ee_euler_xyz)))
+            out[f"ratio_{path}_compiled"] = wall[key] / wall[ref]
+            print(f"ratio {path} / compiled (tol {BENCH_TOLERANCE:.0e}, 1 ms control): {wall[key] / wall[ref]:.1f}x; "
+                  f"max EE angle difference {diff:.2e} deg")
+    sym, py = (f"{p}_tol{BENCH_TOLERANCE:.0e}_control1ms" for p in ("symbolic", "python"))
+    if sym in wall and py in wall:
+        out["ratio_python_symbolic"] = wall[py] / wall[sym]
+        print(f"ratio python / symbolic user functions: {wall[py] / wall[sym]:.2f}x")
+    for cp in (STEP_S, 3 * STEP_S):
+        key = f"compiled_tol{BENCH_TOLERANCE:.0e}_control{cp * 1e3:g}ms"
+        if key in wall:
+            rt = duration / wall[key]
+            out[f"real_time_factor_control{cp * 1e3:g}ms"] = rt
+            print(f"full plant (compiled, tol {BENCH_TOLERANCE:.0e}), controller every {cp * 1e3:g} ms: {rt:.1f}x real time "
+                  f"(target >= {TARGET:g}x: {'met' if rt >= TARGET else 'NOT met'})")
+    if ref in wall:
+        out["real_time_factor"] = duration / wall[ref]
     return out
 
 
 if __name__ == "__main__":
     main(float(sys.argv[1]) if len(sys.argv) > 1 else DURATION_S,
-         tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else PATHS)
+         tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else PATHS,
+         int(sys.argv[3]) if len(sys.argv) > 3 else 3)

@@ -78,6 +78,8 @@ class PlantConfig:
     newton_tolerance: float = 1e-8  # Exudyn's Newton relative tolerance (1e-8: the reference runs; the
     # benchmark's 1e-4 moves the angles by < 0.01 deg over 1 s, tests/test_plant_speed.py)
     friction: bool = True  # rod friction (7.67) with data/actuators.yaml friction values
+    threaded_step: bool = True  # step(): the solver runs on in a worker thread and waits in its pre-step
+    # function for each command (keeps the modified-Newton Jacobian); False: one SolveSteps per period
     force_path: str = "compiled"  # foot elements: "compiled" (one native Function, joint torques) or the
     # per-element connector path with "python" / "symbolic" user functions (the validation model)
     user_functions: str = "symbolic"  # kept for callers; used only as the connector kind when force_path is None
@@ -181,6 +183,7 @@ class CoupledPlant:
         self._q_buf, self._qd_buf = np.zeros(10), np.zeros(10)
         self._build_coupling()
         self.mbs = None
+        self._worker = None
         self.stopped = False
 
     # ---- casadi model of the actuator/load-cell coupling ---------------------------------------
@@ -319,6 +322,7 @@ class CoupledPlant:
         self.control_period = float(control_period)
         self.steps_per_period = int(round(steps))
         q0 = self.model.check_pose(cfg.q0 if q0 is None else q0, "plant initial pose q0")
+        self._stop_worker()
         self.exu = exu
         self.SC = exu.SystemContainer()
         mbs = self.mbs = self.SC.AddSystem()
@@ -484,6 +488,29 @@ class CoupledPlant:
         return meas
 
     def _advance(self) -> bool:
+        if self.config.threaded_step:
+            return self._advance_threaded()
+        return self._advance_solve_steps()
+
+    def _advance_threaded(self) -> bool:
+        """One control period on the worker thread's continuous solve (see _StepWorker)."""
+        if self._worker is None:
+            self._worker = _StepWorker(self)
+        ok, error = self._worker.advance()
+        if not ok:
+            self._worker = None
+            self._safe_stop("solver", f"Exudyn step failed near t = {self.time:.4f} s: {error}")
+            return False
+        self._periods += 1
+        self.time = self._periods * self.control_period
+        return True
+
+    def _stop_worker(self) -> None:
+        if getattr(self, "_worker", None) is not None:
+            self._worker.stop()
+            self._worker = None
+
+    def _advance_solve_steps(self) -> bool:
         """One control period with the persistent solver (the pre-step function commits the element
         states every step). False (and a safe stop) when the solver fails."""
         end = (self._periods + 1) * self.control_period
@@ -517,7 +544,7 @@ class CoupledPlant:
         keep). Same checks and safe stops as ``step``; the plant stays usable for ``step`` afterwards."""
         if not (np.isfinite(duration) and duration > 0):
             raise AnkleRehabError(f"duration = {duration!r} s: must be > 0")
-        self.reset(q0, control_period)
+        self.reset(q0, control_period)  # also ends a step() worker
         h, spp = self.config.step, self.steps_per_period
         n_periods = int(round(duration / self.control_period))
         buf = _LogBuffers(n_periods + 1, self.n, self.model.n_lig, self.model.n_mus)
@@ -664,6 +691,91 @@ class CoupledPlant:
             return finish(i, t)
 
         return record
+
+
+class _StepWorker:
+    """``step()`` without a new Newton Jacobian per period: one SolveSteps over the long horizon runs
+    in a daemon thread; its pre-step function commits the element states every integration step and,
+    at each control-period boundary, hands control back to ``step()`` (which reads the measurements
+    while the solver waits, exactly as simulate()'s controller does) and waits for the next command.
+    Only one side runs at a time (two semaphores), so the Exudyn system is never used concurrently.
+    ``stop()`` (reset, simulate, interpreter exit) makes the pre-step return False, ending the solve."""
+
+    _live: "weakref.WeakSet" = None
+
+    def __init__(self, plant: "CoupledPlant"):
+        import threading
+        import weakref
+
+        self.plant = plant
+        self.to_worker, self.to_main = threading.Semaphore(0), threading.Semaphore(0)
+        self.stopping = self.done = False
+        self.error = None
+        self.committer = plant._committer()
+        self.base = plant._periods  # the solve starts at the plant's current period
+        self.counter = 0
+        if _StepWorker._live is None:
+            import atexit
+
+            _StepWorker._live = weakref.WeakSet()
+            atexit.register(lambda: [w.stop() for w in list(_StepWorker._live)])
+        _StepWorker._live.add(self)
+        self.thread = threading.Thread(target=self._run, name="anklerehab-plant-step", daemon=True)
+        self.started = False
+
+    def _pre_step(self, mbs_, t) -> bool:
+        p = self.plant
+        k = self.counter
+        self.counter += 1
+        t_k = p.control_period * self.base + k * p.config.step
+        if k > 0 and k % p.steps_per_period == 0:
+            self.committer(self.base * p.control_period + (k // p.steps_per_period) * p.control_period)
+            self.to_main.release()  # a period is done: step() reads the measurements
+            self.to_worker.acquire()  # ... and sends the next command (or stop)
+            return not self.stopping
+        self.committer(t_k)
+        return True
+
+    def _run(self) -> None:
+        p = self.plant
+        end = HORIZON_STEPS * p.config.step
+        p.mbs.SetPreStepUserFunction(self._pre_step)
+        p.settings.timeIntegration.endTime = end
+        p.solver.it.endTime = end
+        try:
+            with _quiet(p.exu):
+                ok = p.solver.SolveSteps(p.mbs, p.settings)
+            if ok is False and not self.stopping:
+                self.error = "Exudyn solve did not converge"
+        except Exception as exc:  # Newton failure, user-function error
+            self.error = str(exc)
+        finally:
+            self.done = True
+            try:
+                p.mbs.SetPreStepUserFunction(p.foot.pre_step)
+            finally:
+                self.to_main.release()
+
+    def advance(self):
+        """Run one control period with the command already in plant._F_cmd: (ok, error)."""
+        if self.done:
+            return False, self.error or "solver ended"
+        if self.started:
+            self.to_worker.release()
+        else:
+            self.started = True
+            self.thread.start()
+        self.to_main.acquire()
+        if self.done:
+            return False, self.error or "Exudyn solve ended"
+        return True, None
+
+    def stop(self) -> None:
+        if self.started and not self.done:
+            self.stopping = True
+            self.to_worker.release()
+            self.thread.join()
+        self.done = True
 
 
 class _LogBuffers:
