@@ -35,6 +35,7 @@ safe stop (``log.safety_events``), never a silent wrong number.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -184,6 +185,7 @@ class CoupledPlant:
         self._build_coupling()
         self.mbs = None
         self._worker = None
+        self._reuse_residual = True  # commit from the last Newton residual (tests switch it off)
         self.stopped = False
 
     # ---- casadi model of the actuator/load-cell coupling ---------------------------------------
@@ -235,8 +237,9 @@ class CoupledPlant:
     def _fast_functions(self):
         """Native Functions of the compiled path, built once per plant (the foot's CompiledJointForces
         is cached per process, so every reset gives the same expressions):
-        - residual(x, xd, F_act, z, h) -> f (22): coupling and foot node forces in ONE call per Newton
-          residual (x, xd: [EE (6), rods (4), talus (6), foot (6)] node coordinates);
+        - residual(x, xd, F_act, z, h) -> f (22), z_new: coupling and foot node forces in ONE call per
+          Newton residual (x, xd: [EE (6), rods (4), talus (6), foot (6)] node coordinates), and the
+          element states the step would commit at this iterate (see _committer);
         - jacobian(x, xd, F_act, z, h, a, b) -> -(a df/dx + b df/dxd) (22 x 22), Exudyn's sign;
         - commit(x, xd, z, h) -> z_new: the element-state update of every step;
         - record(x, xd, z, h) -> z_new, T (tensions at z_new), l, l_dot, F_cell, EE / foot Euler angles,
@@ -253,7 +256,7 @@ class CoupledPlant:
         z_new = f_nodes[1]
         T_new = jf.f_nodes(x[10:], xd[10:], z_new, 0.0)[2]
         meas = self.f_measure(x[:10], xd[:10], x[16:22])
-        fns = {"residual": ca.Function("plant_residual", [x, xd, F, z, h], [ca.densify(f)]),
+        fns = {"residual": ca.Function("plant_residual", [x, xd, F, z, h], [ca.densify(f), ca.densify(z_new)]),
                "jacobian": ca.Function("plant_residual_jac", [x, xd, F, z, h, a, b], [ca.densify(J)]),
                "commit": ca.Function("plant_commit", [x, xd, z, h], [ca.densify(z_new)]),
                "record": ca.Function("plant_record", [x, xd, z, h],
@@ -289,10 +292,13 @@ class CoupledPlant:
 
         # The foot's committed states (z, t_n) live in the ExudynFoot (its pre-step / commit_states
         # update them in place); h = t - t_n as in ExudynFoot.compiled_callbacks.
+        last = self._last_residual = [None, None]  # (t, t_n) of the latest residual call
+
         def force_uf(mbs_, t, itemNumber, q, q_t):
             r_x[:], r_xd[:], r_z[:] = q, q_t, foot._z
             r_h[0] = 0.0 if foot._static_mode else t - foot._t_n
             res()
+            last[0], last[1] = t, foot._t_n
             return r_out
 
         def jac_uf(mbs_, t, itemNumber, q, q_t, fODE2, fODE2_t):
@@ -551,14 +557,14 @@ class CoupledPlant:
         record = self._recorder(buf)
         commit = self._committer()
         counter = [0]
-        lmin, lmax, fmax = self.length_min, self.length_max, self.force_max
+        lmin, lmax, fmax, n = self.length_min, self.length_max, self.force_max, self.n
 
         def control_instant(t) -> bool:
             i = buf.rows
             meas = record(t)
             s_rod = buf.actuator_length[i]
-            if np.any((s_rod < lmin) | (s_rod > lmax)):
-                j = int(np.flatnonzero((s_rod < lmin) | (s_rod > lmax))[0])
+            if not (s_rod >= lmin).all() or not (s_rod <= lmax).all():  # also NaN
+                j = int(np.flatnonzero(~((s_rod >= lmin) & (s_rod <= lmax)))[0])
                 self._safe_stop("stroke limit", f"actuator {j + 1} length {s_rod[j]:.4f} m is past its stroke limits "
                                                 f"[{lmin[j]:.4f}, {lmax[j]:.4f}] m")
                 return False
@@ -567,16 +573,18 @@ class CoupledPlant:
             except Exception as exc:  # a controller bug is a safe stop, not a crash mid-experiment
                 self._safe_stop("controller error", f"controller raised {type(exc).__name__}: {exc}")
                 return False
-            F, problem = self._check_command(command)
-            if problem:
-                self._safe_stop("bad command", problem)
-                return False
-            if np.any(np.abs(F) > fmax):
-                over = np.abs(F) > fmax
-                self.safety_events.append({"time": float(t), "kind": "force limit",
-                                           "reason": f"actuators {np.flatnonzero(over) + 1} commanded beyond "
-                                                     f"+-{fmax:g} N", "action": "saturated"})
-                F = np.clip(F, -fmax, fmax)
+            F = command if type(command) is np.ndarray and command.shape == (n,) and command.dtype == float else None
+            if F is None or not np.abs(F).max() <= fmax:  # the slow path: full checks (NaN compares False)
+                F, problem = self._check_command(command)
+                if problem:
+                    self._safe_stop("bad command", problem)
+                    return False
+                if np.any(np.abs(F) > fmax):
+                    over = np.abs(F) > fmax
+                    self.safety_events.append({"time": float(t), "kind": "force limit",
+                                               "reason": f"actuators {np.flatnonzero(over) + 1} commanded beyond "
+                                                         f"+-{fmax:g} N", "action": "saturated"})
+                    F = np.clip(F, -fmax, fmax)
             self._F_cmd[:] = F
             buf.force_command[i] = F
             return True
@@ -614,24 +622,35 @@ class CoupledPlant:
         return buf.log(self)
 
     def _committer(self):
-        """commit(t): advance the foot's element states to t with the current (converged) state."""
+        """commit(t): advance the foot's element states to t with the current (converged) state.
+
+        Compiled path: the last Newton residual of the step that ended at t was evaluated at the
+        converged state with h = t - t_n, and its z_new output is the committed state; it is used when
+        that call is known to be for (t, t_n) (else one native commit call on Exudyn's coordinates)."""
         foot = self.foot
         if foot.force_path != "compiled":
             return foot.commit_states
-        c = self._fast_functions()["commit"]
+        fast = self._fast_functions()
+        c = fast["commit"]
         x, xd, z, hh = c.ins
         z_out = c.outs[0]
+        z_res = fast["residual"].outs[1]
+        last = self._last_residual
         sd, idx = self.mbs.systemData, self._ode2_index
+        tol_t = 1e-6 * self.config.step  # Exudyn's step times carry rounding (k h summed)
 
         def commit(t):
             dt = 0.0 if foot._static_mode else t - foot._t_n
             if dt > 0.0:
-                x[:] = sd.GetODE2Coordinates()[idx]
-                xd[:] = sd.GetODE2Coordinates_t()[idx]
-                z[:] = foot._z
-                hh[0] = dt
-                c()
-                foot._z[:] = z_out
+                if self._reuse_residual and last[1] == foot._t_n and abs(last[0] - t) < tol_t:
+                    foot._z[:] = z_res
+                else:
+                    x[:] = sd.GetODE2Coordinates()[idx]
+                    xd[:] = sd.GetODE2Coordinates_t()[idx]
+                    z[:] = foot._z
+                    hh[0] = dt
+                    c()
+                    foot._z[:] = z_out
             foot._t_n = float(t)
 
         return commit
@@ -672,17 +691,15 @@ class CoupledPlant:
         x, xd, z, hh = rec.ins
         z_new, T, l, l_dot, F_cell, ee_euler, foot_euler, foot_q = rec.outs
         sd, idx = self.mbs.systemData, self._ode2_index
+        commit = self._committer()
+        hh[0] = 0.0  # states committed first; the tensions at the committed state
 
         def record(t):
             i = buf.rows
+            commit(t)
             Q, Qd = sd.GetODE2Coordinates()[idx], sd.GetODE2Coordinates_t()[idx]
             x[:], xd[:], z[:] = Q, Qd, foot._z
-            dt = 0.0 if foot._static_mode else t - foot._t_n
-            hh[0] = max(dt, 0.0)
             rec()
-            if dt > 0.0:
-                foot._z[:] = z_new
-            foot._t_n = float(t)
             buf.ligament_tension[i], buf.muscle_force[i] = T[:n_lig], T[n_lig:]
             buf.actuator_length[i] = Q[6:10] + rod_ref
             buf.actuator_velocity[i] = Qd[6:10]
@@ -829,10 +846,10 @@ class JointSpacePD:
 def hold_then_sinusoid(hold: float = 1.0, amplitude_deg=(15.0, 8.0, 0.0), period: float = 4.0):
     """theta_d(t): neutral for ``hold`` s, then a slow sinusoid (XYZ Euler, rad) starting at zero."""
     amp = np.deg2rad(np.asarray(amplitude_deg, float))
+    w = 2.0 * math.pi / period
 
     def theta_d(t):
-        tt = max(0.0, t - hold)
-        return amp * np.sin(2.0 * np.pi * tt / period)
+        return amp * math.sin(w * max(0.0, t - hold))
 
     return theta_d
 
