@@ -25,10 +25,19 @@ Model:
 API: ``CoupledPlant(config).simulate(controller, duration, control_period) -> PlantLog`` and the
 stepping interface ``reset()`` / ``step(actuator_forces) -> measurements`` (one control period each).
 Both advance one persistent Exudyn solver (initialised once in ``reset``) and give the same run to the
-Newton tolerance (tests/test_plant_fast.py). Foot elements: ``PlantConfig.force_path`` = "compiled"
-(default: every ligament and muscle in one native casadi Function as joint torques, inside the
-coupling's GenericODE2, so one user-function call per Newton residual for the whole plant) or the
-per-element connector path ("python" / "symbolic"), kept as the validation model. A controller (or a ``step`` call) that
+Newton tolerance (tests/test_plant_fast.py). ``simulate`` is one SolveSteps with the controller in the
+pre-step function; ``step`` (``PlantConfig.threaded_step``, default) runs that same continuous solve on a
+worker thread that waits in its pre-step function for each command, so neither pays a Newton Jacobian
+per control period (modified Newton keeps it; ``threaded_step=False``: one SolveSteps per period, which
+requests a new Jacobian each call). Foot elements: ``PlantConfig.force_path`` = "compiled"
+(default: every ligament and muscle in one native casadi Function as joint torques, fused with the
+actuator/load-cell coupling into ONE native call per Newton residual for the whole plant, with its
+exact Jacobian) or the per-element connector path ("python" / "symbolic"), kept as the validation
+model. Per step on the compiled path: the element states are committed from the last Newton
+residual's output (no extra call); per control instant one native call gives the measurements and
+tensions, written into preallocated log arrays. ``PlantConfig.newton_tolerance`` (default 1e-8) trades
+Newton iterations for accuracy (1e-5: < 2e-4 deg and < 0.2 % tension change over 1 s,
+tests/test_plant_speed.py). A controller (or a ``step`` call) that
 gives NaN, wrong shapes or raises, a rod past its stroke limits, or a failing solver is a logged
 safe stop (``log.safety_events``), never a silent wrong number.
 """

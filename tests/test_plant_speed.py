@@ -127,3 +127,17 @@ def test_threaded_step_equals_solve_steps_step_and_restarts():
     meas = plant.reset()
     meas = plant.step(np.zeros(4))
     assert meas["time"] == pytest.approx(1e-3) and not meas["stopped"]
+
+
+def test_commit_from_last_residual_equals_explicit_commit():
+    """The per-step state commit taken from the last Newton residual's z_new gives the run of the
+    explicit commit on Exudyn's converged coordinates (to far below the Newton tolerance)."""
+    logs = []
+    for reuse in (True, False):
+        plant = CoupledPlant(PlantConfig())
+        plant._reuse_residual = reuse
+        logs.append(plant.simulate(JointSpacePD(plant, _theta_d()), 0.3, 3e-3))
+    a, b = logs
+    assert np.rad2deg(np.abs(a.foot_euler_xyz - b.foot_euler_xyz).max()) < 1e-7
+    assert np.abs(a.ligament_tension - b.ligament_tension).max() < 1e-5 * np.abs(b.ligament_tension).max()
+    assert np.abs(a.muscle_force - b.muscle_force).max() < 1e-5 * max(np.abs(b.muscle_force).max(), 1.0)
