@@ -200,54 +200,27 @@ CACHE_DIR_ENV = "ANKLEREHAB_CASADI_CACHE"
 
 
 def _cache_dir(directory=None):
+    """``directory``, else the legacy $ANKLEREHAB_CASADI_CACHE, else None (the shared cache of
+    ``anklerehab.compiled``)."""
     import os
-    import tempfile
-    from pathlib import Path
 
-    if directory is not None:
-        return Path(directory)
-    return Path(os.environ.get(CACHE_DIR_ENV) or Path(tempfile.gettempdir()) / "anklerehab_casadi_cache")
+    return directory if directory is not None else os.environ.get(CACHE_DIR_ENV) or None
 
 
 def compile_native(fn: ca.Function, directory=None, flags=("-O2", "-fPIC", "-shared")):
-    """Code-generate ``fn`` and compile it with gcc into a shared library, cached by the hash of the
-    generated code (so a changed model or parameter set compiles anew). Returns the library path, or
-    None (with a warning) when gcc is missing or fails: callers then use ``fn`` itself."""
-    import hashlib
-    import os
-    import shutil
-    import subprocess
-    import tempfile
+    """The cached shared library of ``fn`` (``anklerehab.compiled``; a changed model or parameter
+    set compiles anew). Returns the library path, or None (with a warning) when gcc is missing or
+    fails: callers then use ``fn`` itself."""
     import warnings
-    from pathlib import Path
 
-    cc = shutil.which("gcc")
-    if cc is None:
-        warnings.warn(f"{fn.name()}: gcc not found; using the (slower) casadi Function instead of compiled code",
+    from anklerehab.compiled import CompileError, compile_library
+
+    try:
+        return compile_library(fn, cache_dir=_cache_dir(directory), flags=flags)
+    except CompileError as exc:
+        warnings.warn(f"{exc}; using the (slower) casadi Function instead of compiled code",
                       RuntimeWarning, stacklevel=3)
         return None
-    d = _cache_dir(directory)
-    d.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=d) as tmp:
-        src = f"{fn.name()}.c"
-        cwd = os.getcwd()
-        try:  # Function.generate writes into the current directory
-            os.chdir(tmp)
-            fn.generate(src, {"with_header": False})
-        finally:
-            os.chdir(cwd)
-        code = (Path(tmp) / src).read_bytes()
-        lib = d / f"{fn.name()}_{hashlib.sha256(code + ' '.join(flags).encode()).hexdigest()[:16]}.so"
-        if not lib.exists():
-            tmp_lib = Path(tmp) / lib.name
-            res = subprocess.run([cc, *flags, str(Path(tmp) / src), "-o", str(tmp_lib), "-lm"],
-                                 capture_output=True, text=True)
-            if res.returncode != 0:
-                warnings.warn(f"{fn.name()}: gcc failed ({res.stderr.strip()[:300]}); using the casadi Function",
-                              RuntimeWarning, stacklevel=3)
-                return None
-            os.replace(tmp_lib, lib)  # atomic: a concurrent process never loads a half-written library
-    return lib
 
 
 class _NativeCall:
@@ -257,32 +230,27 @@ class _NativeCall:
     library is None."""
 
     def __init__(self, fn: ca.Function, library):
+        from anklerehab.compiled import NativeFunction
+
         self.fn = fn
-        self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
-        self.outs = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
-        self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
         self.native = library is not None
         if self.native:
-            import ctypes
-
-            self._lib = ctypes.CDLL(str(library))
-            self._f = getattr(self._lib, fn.name())
-            self._f.restype = ctypes.c_int
-            dbl_p = ctypes.POINTER(ctypes.c_double)
-            self._arg = (dbl_p * max(1, fn.sz_arg()))(*[a.ctypes.data_as(dbl_p) for a in self.ins])
-            self._res = (dbl_p * max(1, fn.sz_res()))(*[r.ctypes.data_as(dbl_p) for r in self.outs])
-            self._iw = (ctypes.c_longlong * max(1, fn.sz_iw()))()
-            self._w = (ctypes.c_double * max(1, fn.sz_w()))()
-        self.views = [r.reshape(s, order="F") for r, s in zip(self.outs, self.shapes)]
+            self._call = nat = NativeFunction(fn, library)
+            self.ins, self.outs, self.views = nat.inputs, nat.outputs, nat.output_views
+            # the raw ctypes handles under their former names, for callers that call them directly
+            self._lib, self._f, (self._arg, self._res, self._iw, self._w, _) = nat._lib, nat.raw_call, nat.raw_args
+        else:
+            self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+            self.outs = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+            self.views = [r.reshape(fn.size_out(i), order="F") for i, r in enumerate(self.outs)]
+        self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
 
     def __call__(self):
         """Evaluate with the current contents of ``self.ins``; returns the output views."""
         if self.native:
-            if self._f(self._arg, self._res, self._iw, self._w, 0) != 0:
-                raise SolverError(f"{self.fn.name()}: native evaluation failed")
-        else:
-            for buf, v in zip(self.outs, self.fn(*self.ins)):
-                buf[:] = np.asarray(ca.densify(v)).ravel(order="F")
+            return self._call.evaluate()
+        for buf, v in zip(self.outs, self.fn(*self.ins)):
+            buf[:] = np.asarray(ca.densify(v)).ravel(order="F")
         return self.views
 
 

@@ -14,7 +14,7 @@ Per outer sample (3 ms, spec ch3 §8.7):
    at the outer rate for the current pose.
 
 Steps 1-4 are one ``casadi.Function`` (:meth:`ImpedanceController.step_function`), so the whole
-outer step can be code-generated (``robot_interface.platform.NativeFunction``).
+outer step can be code-generated (``anklerehab.compiled.NativeFunction``).
 
 Centre of rotation (8.57)-(8.63): :func:`pivot_yaw_estimate` solves for the instantaneous pivot
 and the yaw from the four lengths and the inclinometer's pitch/roll; :class:`CentreOfRotationRLS`
@@ -121,7 +121,7 @@ class OuterCommand:
 
 
 class _DirectCall:
-    """The hot-path call of a :class:`robot_interface.platform.NativeFunction`: inputs written
+    """The hot-path call of a :class:`anklerehab.compiled.NativeFunction`: inputs written
     straight into its buffers (matrices through column-major views), one ctypes call, outputs
     returned as views of its buffers (valid until the next call; callers copy what they keep).
     Saves the per-call list building, ravel and copy of ``NativeFunction.__call__``."""
@@ -131,11 +131,11 @@ class _DirectCall:
         self.native = native
         # vectors and scalars: the flat buffer; matrices: an F-ordered 2-D view of it
         self._in = [b if fn.size_in(i)[1] == 1 else b.reshape(fn.size_in(i), order="F")
-                    for i, b in enumerate(native._in)]
+                    for i, b in enumerate(native.inputs)]
         self.out = [b if fn.size_out(i)[1] == 1 else b.reshape(fn.size_out(i), order="F")
-                    for i, b in enumerate(native._out)]
-        self._f = native._f
-        self._args = (native._arg, native._res, native._iw, native._w, 0)
+                    for i, b in enumerate(native.outputs)]
+        self._f = native.raw_call
+        self._args = native.raw_args
         self._name = fn.name()
 
     def __call__(self, *args):
@@ -152,7 +152,7 @@ class _DirectCall:
 def _native_or_none(fn: ca.Function, what: str):
     """A :class:`_DirectCall` of the generated C code of ``fn``, or None (with a warning) when no C
     compiler works here: the caller then evaluates the casadi.Function itself (same numbers, slower)."""
-    from robot_interface.platform import NativeFunction
+    from anklerehab.compiled import NativeFunction
     try:
         return _DirectCall(NativeFunction.build(fn))
     except (SolverError, OSError) as exc:

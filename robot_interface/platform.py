@@ -33,6 +33,7 @@ from typing import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
+from anklerehab import compiled as _compiled
 from anklerehab.errors import DataFileError, ModelRangeError, SolverError
 
 DEFAULT_PLATFORM_FILE = Path(__file__).resolve().parents[1] / "data" / "platform.yaml"
@@ -839,80 +840,9 @@ def compile_function(fn: ca.Function, directory: str | os.PathLike | None = None
 
 def compile_library(fn: ca.Function, directory: str | os.PathLike | None = None, compiler: str = "gcc",
                     flags: Sequence[str] = ("-O2", "-fPIC", "-shared")) -> Path:
-    """C code-generate ``fn``, compile it to a shared library (cached by a hash of the generated
-    code) and load it with ``casadi.external``: the same inputs/outputs, lower call overhead.
-    Raises SolverError when no working C compiler is found (use ``fn`` itself then)."""
-    import hashlib
-    import shutil
-    import subprocess
-    import tempfile
-
-    cc = shutil.which(compiler)
-    if cc is None:
-        raise SolverError(f"compile_function: C compiler {compiler!r} not found on PATH; use the casadi.Function directly")
-    d = Path(directory) if directory is not None else Path(tempfile.gettempdir()) / "anklerehab_casadi_cache"
-    d.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=d) as tmp:
-        src_name = f"{fn.name()}.c"
-        cg = ca.CodeGenerator(src_name, {"with_header": False})
-        cg.add(fn)
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            cg.generate()
-        finally:
-            os.chdir(cwd)
-        code = (Path(tmp) / src_name).read_bytes()
-        digest = hashlib.sha256(code + " ".join(flags).encode()).hexdigest()[:16]
-        lib = d / f"{fn.name()}_{digest}.so"
-        if not lib.exists():
-            tmp_lib = Path(tmp) / lib.name
-            res = subprocess.run([cc, *flags, str(Path(tmp) / src_name), "-o", str(tmp_lib)],
-                                 capture_output=True, text=True)
-            if res.returncode != 0:
-                raise SolverError(f"compile_function: {compiler} failed for {fn.name()}: {res.stderr.strip()[:500]}")
-            os.replace(tmp_lib, lib)     # atomic: concurrent callers never load a half-written library
-    return lib
+    """The cached shared library of ``fn`` (``anklerehab.compiled``). Raises SolverError when no
+    working C compiler is found (use ``fn`` itself then)."""
+    return _compiled.compile_library(fn, cache_dir=directory, compiler=compiler, flags=flags)
 
 
-class NativeFunction:
-    """Direct ctypes call of a code-generated CasADi Function (no casadi.DM conversion): dense
-    numpy inputs in, dense numpy outputs (column-major shapes as in CasADi) out. A few microseconds
-    per call; for the real-time control step. Build with ``NativeFunction.build(fn)``."""
-
-    def __init__(self, fn: ca.Function, library: str):
-        import ctypes
-
-        self.fn = fn
-        self._lib = ctypes.CDLL(library)
-        self._f = getattr(self._lib, fn.name())
-        self._f.restype = ctypes.c_int
-        dbl_p = ctypes.POINTER(ctypes.c_double)
-        self._in = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
-        self._out = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
-        for i in range(fn.n_in()):
-            if not fn.sparsity_in(i).is_dense():
-                raise SolverError(f"NativeFunction: input {i} of {fn.name()} is sparse")
-        self._out_shapes = [fn.size_out(i) for i in range(fn.n_out())]
-        self._out_dense = [fn.sparsity_out(i).is_dense() for i in range(fn.n_out())]
-        if not all(self._out_dense):
-            raise SolverError(f"NativeFunction: {fn.name()} has sparse outputs; densify them first")
-        self._arg = (dbl_p * max(1, fn.sz_arg()))(*[a.ctypes.data_as(dbl_p) for a in self._in])
-        self._res = (dbl_p * max(1, fn.sz_res()))(*[r.ctypes.data_as(dbl_p) for r in self._out])
-        self._iw = (ctypes.c_longlong * max(1, fn.sz_iw()))()
-        self._w = (ctypes.c_double * max(1, fn.sz_w()))()
-
-    @classmethod
-    def build(cls, fn: ca.Function, directory: str | os.PathLike | None = None) -> "NativeFunction":
-        xin = fn.mx_in()
-        densified = ca.Function(fn.name() + "_dense", xin, [ca.densify(o) for o in fn.call(xin)],
-                                fn.name_in(), fn.name_out()).expand()
-        return cls(densified, str(compile_library(densified, directory)))
-
-    def __call__(self, *args) -> list[np.ndarray]:
-        for buf, a in zip(self._in, args):
-            buf[:] = np.ravel(a, order="F")
-        if self._f(self._arg, self._res, self._iw, self._w, 0) != 0:
-            raise SolverError(f"{self.fn.name()}: native evaluation failed")
-        return [r.reshape(s, order="F").copy() for r, s in zip(self._out, self._out_shapes)]
-
+NativeFunction = _compiled.NativeFunction  # moved to anklerehab.compiled; kept importable here

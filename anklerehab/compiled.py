@@ -1,0 +1,198 @@
+"""C code generation + compilation + caching of casadi Functions, in one place.
+
+``compiled_function(f)`` returns a ``casadi.external`` with the same inputs, outputs and numbers as
+``f``, loaded from a shared library compiled once and cached on disk. ``NativeFunction`` calls such
+a library directly through ctypes (dense numpy buffers, no casadi.DM conversion) for hot loops.
+
+Cache: ``cache_dir`` or ``$ANKLEREHAB_CACHE`` or ``~/.cache/anklerehab``. A library is keyed by the
+sha256 of what determines the generated C source (the serialized Function, the derivative set, the
+code generator options and the casadi version) and of the compiler and its flags, so a changed
+model, parameter set or flag compiles anew and an unchanged one is loaded without compiling. The
+key does not need the source itself: generating C for a large Function and its derivatives takes
+seconds, which a cache hit in a fresh process should not pay. Compilation writes to a unique temporary file in the
+cache directory and renames it into place (``os.replace`` is atomic): two processes that race
+compile the same bytes twice and one rename wins; nobody loads a half-written library.
+
+Derivatives. ``casadi.external`` finds derivatives in the library by name: ``fwd1_<name>``
+(``f.forward(1)``), ``adj1_<name>`` (``f.reverse(1)``), ``jac_<name>`` (``f.jacobian()``) and, for
+a Hessian by forward-over-reverse, ``fwd1_adj1_<name>``. Without them the external cannot be
+differentiated, so a Function used inside an NLP needs ``derivatives="reverse"`` (gradients only,
+e.g. with a quasi-Newton Hessian) or ``"all"`` (exact Hessians too).
+
+No C compiler: ``compiled_function`` warns and returns ``f`` itself (same numbers, slower);
+``compile_library`` and ``NativeFunction.build`` raise :class:`CompileError` instead.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from anklerehab.errors import SolverError
+
+CACHE_ENV = "ANKLEREHAB_CACHE"
+COMPILER = "gcc"  # module attribute so tests (and users) can point it elsewhere
+DERIVATIVES = (False, "forward", "reverse", "all")
+
+
+class CompileError(SolverError):
+    """No working C compiler, or it failed on the generated code."""
+
+
+def cache_directory(cache_dir: str | os.PathLike | None = None) -> Path:
+    if cache_dir is not None:
+        return Path(cache_dir)
+    env = os.environ.get(CACHE_ENV)
+    return Path(env) if env else Path.home() / ".cache" / "anklerehab"
+
+
+def derivative_functions(f: ca.Function, derivatives=False) -> list[ca.Function]:
+    """The functions generated next to ``f``, named as ``casadi.external`` looks them up."""
+    if derivatives not in DERIVATIVES:
+        raise ValueError(f"derivatives = {derivatives!r}: allowed {DERIVATIVES}")
+    if not derivatives:
+        return []
+    if derivatives == "forward":
+        return [f.forward(1)]
+    if derivatives == "reverse":
+        return [f.reverse(1)]
+    adj = f.reverse(1)
+    return [f.forward(1), adj, f.jacobian(), adj.forward(1)]
+
+
+def generate_source(f: ca.Function, derivatives=False, codegen: dict | None = None) -> str:
+    """C source of ``f`` and its derivative functions (one translation unit). ``codegen``: extra
+    ``casadi.CodeGenerator`` options, e.g. ``{"avoid_stack": True}`` for Functions of ~10^5
+    instructions (tens of thousands of stack locals make gcc take minutes and gigabytes)."""
+    cg = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False, **(codegen or {})})
+    cg.add(f)
+    for d in derivative_functions(f, derivatives):
+        cg.add(d)
+    return cg.dump()
+
+
+def _flags(opt: str, flags: Sequence[str] | None) -> list[str]:
+    return list(flags) if flags is not None else [opt, "-fPIC", "-shared"]
+
+
+def compile_library(f: ca.Function, *, derivatives=False, opt: str = "-O1",
+                    cache_dir: str | os.PathLike | None = None, compiler: str | None = None,
+                    flags: Sequence[str] | None = None, codegen: dict | None = None) -> Path:
+    """Path of the cached shared library holding ``f`` (and its derivatives); compiled when it is
+    not in the cache yet. ``flags`` replaces ``[opt, -fPIC, -shared]`` when given.
+    Raises :class:`CompileError` when there is no compiler or it fails."""
+    compiler = COMPILER if compiler is None else compiler
+    cc = shutil.which(compiler)  # looked up per call: tests monkeypatch shutil.which
+    if cc is None:
+        raise CompileError(f"{f.name()}: {compiler} not found on PATH; use the casadi.Function directly")
+    fl = _flags(opt, flags)
+    derivative_functions(f, derivatives)  # validates the option before anything is cached
+    h = hashlib.sha256(f.serialize().encode())
+    h.update("\0".join([str(derivatives), repr(sorted((codegen or {}).items())), compiler, *fl,
+                        ca.__version__]).encode())
+    d = cache_directory(cache_dir)
+    lib = d / f"{f.name()}_{h.hexdigest()[:20]}.so"
+    if lib.exists():
+        return lib
+    source = generate_source(f, derivatives, codegen)
+    d.mkdir(parents=True, exist_ok=True)
+    fd, src = tempfile.mkstemp(suffix=".c", prefix=f".{f.name()}_", dir=d)
+    tmp_lib = src[:-2] + ".so"
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(source)
+        res = subprocess.run([cc, *fl, src, "-o", tmp_lib, "-lm"], capture_output=True, text=True)
+        if res.returncode != 0:
+            raise CompileError(f"{f.name()}: {compiler} failed: {res.stderr.strip()[:500]}")
+        os.replace(tmp_lib, lib)  # atomic: concurrent callers never load a half-written library
+    finally:
+        for p in (src, tmp_lib):
+            try:
+                os.unlink(p)
+            except FileNotFoundError:
+                pass
+    return lib
+
+
+def compiled_function(f: ca.Function, *, derivatives=False, opt: str = "-O1",
+                      cache_dir: str | os.PathLike | None = None, codegen: dict | None = None) -> ca.Function:
+    """``casadi.external`` of ``f`` from the cached library (see the module docstring); ``f``
+    itself, with a RuntimeWarning, when no C compiler works here."""
+    try:
+        lib = compile_library(f, derivatives=derivatives, opt=opt, cache_dir=cache_dir, codegen=codegen)
+    except CompileError as exc:
+        warnings.warn(f"{exc}; using the (slower) casadi Function instead of compiled code",
+                      RuntimeWarning, stacklevel=2)
+        return f
+    return ca.external(f.name(), str(lib))
+
+
+def densified(fn: ca.Function) -> ca.Function:
+    """``fn`` with dense outputs and SX inside (what NativeFunction's flat buffers need)."""
+    xin = fn.mx_in()
+    return ca.Function(fn.name() + "_dense", xin, [ca.densify(o) for o in fn.call(xin)],
+                       fn.name_in(), fn.name_out()).expand()
+
+
+class NativeFunction:
+    """Direct ctypes call of a code-generated CasADi Function (no casadi.DM conversion): dense
+    numpy inputs in, dense numpy outputs (column-major shapes as in CasADi) out. A few microseconds
+    per call; for real-time loops. Build with ``NativeFunction.build(fn)``.
+
+    Hot loops may skip ``__call__``'s copies: write into ``inputs`` (flat, column-major), call
+    ``evaluate()`` and read ``output_views`` (overwritten by the next call)."""
+
+    def __init__(self, fn: ca.Function, library: str | os.PathLike):
+        self.fn = fn
+        for i in range(fn.n_in()):
+            if not fn.sparsity_in(i).is_dense():
+                raise CompileError(f"NativeFunction: input {i} of {fn.name()} is sparse")
+        if not all(fn.sparsity_out(i).is_dense() for i in range(fn.n_out())):
+            raise CompileError(f"NativeFunction: {fn.name()} has sparse outputs; densify them first")
+        self._lib = ctypes.CDLL(str(library))
+        self._f = getattr(self._lib, fn.name())
+        self._f.restype = ctypes.c_int
+        dbl_p = ctypes.POINTER(ctypes.c_double)
+        self.inputs = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.outputs = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        self.output_shapes = [fn.size_out(i) for i in range(fn.n_out())]
+        self.output_views = [r.reshape(s, order="F") for r, s in zip(self.outputs, self.output_shapes)]
+        # the buffers are allocated once; the C function gets pointers to them
+        self._arg = (dbl_p * max(1, fn.sz_arg()))(*[a.ctypes.data_as(dbl_p) for a in self.inputs])
+        self._res = (dbl_p * max(1, fn.sz_res()))(*[r.ctypes.data_as(dbl_p) for r in self.outputs])
+        self._iw = (ctypes.c_longlong * max(1, fn.sz_iw()))()  # casadi_int = long long
+        self._w = (ctypes.c_double * max(1, fn.sz_w()))()
+        self.raw_args = (self._arg, self._res, self._iw, self._w, 0)
+        self.raw_call = self._f
+
+    @classmethod
+    def build(cls, fn: ca.Function, directory: str | os.PathLike | None = None, *,
+              opt: str = "-O2") -> "NativeFunction":
+        """Densify ``fn``, compile it (cached in ``directory`` or the default cache) and load it."""
+        dense = densified(fn)
+        return cls(dense, compile_library(dense, opt=opt, cache_dir=directory))
+
+    def evaluate(self) -> list[np.ndarray]:
+        """Evaluate with the current contents of ``inputs``; returns ``output_views``."""
+        if self._f(*self.raw_args) != 0:
+            raise SolverError(f"{self.fn.name()}: native evaluation failed")
+        return self.output_views
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        for buf, a in zip(self.inputs, args):
+            buf[:] = np.ravel(a, order="F")
+        self.evaluate()
+        return [v.copy() for v in self.output_views]
+
+
+__all__ = ["CACHE_ENV", "COMPILER", "CompileError", "NativeFunction", "cache_directory", "compile_library",
+           "compiled_function", "densified", "derivative_functions", "generate_source"]

@@ -1,0 +1,154 @@
+"""anklerehab.compiled: the same numbers as the casadi Function, derivatives through the external,
+the on-disk cache, the race-safe publish and the fallback without a C compiler."""
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import warnings
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from anklerehab import compiled as C
+
+needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
+
+
+def _fn(name="cmp_test"):
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p", 2)
+    y = ca.vertcat(ca.sin(x[0] * x[1]) * p[0] + x[2] ** 3 * p[1], ca.exp(-x[0] ** 2) * ca.cos(p[1] * x[2]))
+    return ca.Function(name, [x, p], [y, ca.dot(y, y)], ["x", "p"], ["y", "s"])
+
+
+X0, P0 = np.array([0.3, -0.2, 0.7]), np.array([1.5, -0.4])
+
+
+@needs_gcc
+def test_same_numbers_as_the_casadi_function(tmp_path):
+    f = _fn()
+    e = C.compiled_function(f, cache_dir=tmp_path)
+    assert e.class_name() == "External" and e.name_in() == f.name_in() and e.name_out() == f.name_out()
+    for a, b in zip(e(X0, P0), f(X0, P0)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-15, atol=1e-15)
+
+
+@needs_gcc
+@pytest.mark.parametrize("derivatives", ["reverse", "forward", "all"])
+def test_derivatives_of_the_external_equal_casadi_ad(tmp_path, derivatives):
+    f = _fn()
+    e = C.compiled_function(f, derivatives=derivatives, cache_dir=tmp_path)
+    for F in (f, e):
+        assert F.n_in() == 2
+    x, p = ca.MX.sym("x", 3), ca.MX.sym("p", 2)
+    jac = {}
+    for key, F in (("ref", f), ("ext", e)):
+        y, s = F(x, p)
+        jac[key] = ca.Function("j", [x, p], [ca.jacobian(y, x), ca.gradient(s, x), ca.jtimes(y, x, ca.DM([1, 2, 3]))])
+    for a, b in zip(jac["ext"](X0, P0), jac["ref"](X0, P0)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-13, atol=1e-14)
+
+
+@needs_gcc
+def test_exact_hessian_and_an_nlp_through_the_external(tmp_path):
+    f = _fn()
+    e = C.compiled_function(f, derivatives="all", cache_dir=tmp_path)
+    x, p = ca.MX.sym("x", 3), ca.MX.sym("p", 2)
+    H = {k: ca.Function("h", [x, p], [ca.hessian(F(x, p)[1], x)[0]]) for k, F in (("ref", f), ("ext", e))}
+    np.testing.assert_allclose(np.asarray(H["ext"](X0, P0)), np.asarray(H["ref"](X0, P0)), rtol=1e-12, atol=1e-13)
+    sols = {}
+    for k, F in (("ref", f), ("ext", e)):
+        solver = ca.nlpsol("s", "ipopt", {"x": x, "p": p, "f": F(x, p)[1], "g": ca.sumsqr(x)},
+                           {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes"}})
+        sols[k] = solver(x0=X0, p=P0, lbx=-1, ubx=1, lbg=0.1, ubg=2)
+        assert solver.stats()["success"]
+    np.testing.assert_allclose(np.asarray(sols["ext"]["x"]), np.asarray(sols["ref"]["x"]), rtol=1e-10, atol=1e-12)
+
+
+@needs_gcc
+def test_second_call_is_a_cache_hit(tmp_path, monkeypatch):
+    f = _fn()
+    lib = C.compile_library(f, cache_dir=tmp_path)
+    mtime = lib.stat().st_mtime_ns
+    calls = []
+    real_run = subprocess.run
+    monkeypatch.setattr(subprocess, "run", lambda *a, **k: calls.append(a) or real_run(*a, **k))
+    assert C.compile_library(f, cache_dir=tmp_path) == lib and lib.stat().st_mtime_ns == mtime
+    assert calls == []                                   # no compiler run on a hit
+    # other flags or derivatives are another library; nothing but libraries is left behind
+    assert C.compile_library(f, cache_dir=tmp_path, opt="-O2") != lib
+    assert C.compile_library(f, cache_dir=tmp_path, derivatives="reverse") != lib
+    assert len(calls) == 2
+    assert sorted(p.suffix for p in tmp_path.iterdir()) == [".so"] * 3
+
+
+@needs_gcc
+def test_cache_dir_from_the_environment(tmp_path, monkeypatch):
+    monkeypatch.setenv(C.CACHE_ENV, str(tmp_path / "env_cache"))
+    assert C.cache_directory() == tmp_path / "env_cache"
+    lib = C.compile_library(_fn())
+    assert lib.parent == tmp_path / "env_cache"
+    monkeypatch.delenv(C.CACHE_ENV)
+    assert C.cache_directory() == C.Path.home() / ".cache" / "anklerehab"
+
+
+@needs_gcc
+def test_two_processes_racing_for_the_same_library(tmp_path):
+    script = textwrap.dedent(f"""
+        import sys, casadi as ca, numpy as np
+        sys.path.insert(0, {str(os.path.dirname(__file__))!r})
+        from test_compiled import _fn, X0, P0
+        from anklerehab.compiled import compiled_function
+        e = compiled_function(_fn("race"), derivatives="all", cache_dir={str(tmp_path)!r})
+        print(float(e(X0, P0)[1]))
+    """)
+    procs = [subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, cwd=os.path.dirname(os.path.dirname(__file__))) for _ in range(2)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [o[1] for o in outs]
+    ref = float(_fn("race")(X0, P0)[1])
+    assert [float(o[0]) for o in outs] == [ref, ref]
+    assert [p.name for p in tmp_path.iterdir()] == [p.name for p in tmp_path.glob("race_*.so")]
+    assert len(list(tmp_path.iterdir())) == 1
+
+
+def test_without_a_compiler_the_function_itself_with_a_warning(tmp_path, monkeypatch):
+    monkeypatch.setattr(C, "COMPILER", "no-such-cc-anklerehab")
+    f = _fn()
+    with pytest.warns(RuntimeWarning, match="no-such-cc-anklerehab not found"):
+        g = C.compiled_function(f, derivatives="all", cache_dir=tmp_path)
+    assert g is f
+    with pytest.raises(C.CompileError, match="not found"):
+        C.NativeFunction.build(f, tmp_path)
+    assert not any(tmp_path.iterdir())
+
+
+@needs_gcc
+def test_a_failing_compiler_is_a_warning_too(tmp_path, monkeypatch):
+    monkeypatch.setattr(C, "COMPILER", "false")          # found on PATH, exits 1
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        g = C.compiled_function(_fn(), cache_dir=tmp_path)
+    assert g.class_name() != "External" and any("false failed" in str(w.message) for w in caught)
+    assert not any(tmp_path.iterdir())                  # no temporary left behind
+
+
+@needs_gcc
+def test_native_function_matches_and_has_zero_copy_buffers(tmp_path):
+    f = _fn()
+    nat = C.NativeFunction.build(f, tmp_path)
+    y, s = nat(X0, P0)
+    ry, rs = f(X0, P0)
+    np.testing.assert_allclose(y, np.asarray(ry), rtol=1e-15, atol=1e-15)
+    assert y.shape == (2, 1) and s.shape == (1, 1) and s[0, 0] == pytest.approx(float(rs), rel=1e-15)
+    nat.inputs[0][:] = X0 * 2
+    nat.inputs[1][:] = P0
+    views = nat.evaluate()
+    assert views[0] is nat.output_views[0]
+    np.testing.assert_allclose(views[0], np.asarray(f(X0 * 2, P0)[0]), rtol=1e-15, atol=1e-15)
+
+
+def test_unknown_derivatives_option_is_refused():
+    with pytest.raises(ValueError, match="derivatives"):
+        C.derivative_functions(_fn(), derivatives="second")
