@@ -1,22 +1,36 @@
 """Time-parameterised exercises by direct collocation (CasADi Opti + Ipopt).
 
-States: the core model's full state x = [q, q̇, δ2 (per ligament), l_ce (per muscle)] with its
-dynamics ``f_rhs`` (passive muscles, activation 0). Controls: the four actuator forces F of the
-platform; the robot applies the moment m = J_ωᵀ(Θ) F to the foot (a pure moment, w_ext = [0; m];
-the platform rotates about the ankle centre, which carries the net force), Θ the foot's XYZ Euler
-angles. So the platform's moment capacity is the bound |F_i| ≤ F_max and its workspace the stroke
-limits on the actuator lengths l(Θ), both from ``robot_interface.platform`` (symbolic).
+Dynamics: the core model's relaxed-patient reduction ``f_rhs_passive`` (x = [q, q̇, δ2], each
+passive muscle-tendon unit carrying its static force). Why not the full state [q, q̇, δ2, l_ce]
+of ``f_rhs``: the muscle fibre states relax within milliseconds, so a collocation step of
+0.02-0.1 s cannot follow them (the NLP is stiff and Ipopt stalls at its iteration limit); for a
+passive patient they sit at their static lengths anyway, which is what the reduction uses. The
+ligament states δ2 relax in ~1 s, as slowly as an exercise moves, so they are kept by default
+(``CollocationSettings.ligament_states``); without them (δ2 = 0) every ligament carries its relaxed
+force λ1 F(ε), right for slow exercises and a smaller NLP.
+
+Controls: the four actuator forces F of the platform; the robot applies the moment m = J_ωᵀ(Θ) F
+to the foot (a pure moment, w_ext = [0; m]; the platform rotates about the ankle centre, which
+carries the net force), Θ the foot's XYZ Euler angles. So the platform's moment capacity is the
+bound |F_i| ≤ F_max and its workspace the stroke limits on the actuator lengths l(Θ), both from
+``robot_interface.platform`` (symbolic).
 
 Transcriptions: trapezoidal and Hermite-Simpson (separated form, midpoint states and controls).
 
-Cost: ∫ [t; μ]ᵀ W [t; μ] dt (the integrand of (6.20), steady-state tensions and reaction-moment
-magnitudes from ``f_static``, integrated in time), + w_jerk ∫ |q⃛|² dt + w_force ∫ |F|² dt
-(+ w_time T with a free final time).
+Cost: ∫ [f_lig; f_mus; μ]ᵀ W [f_lig; f_mus; μ] dt (the integrand of (6.20) with the model's
+ligament forces along the motion, the static muscle forces and the reaction-moment magnitudes of
+``f_static``), + w_jerk ∫ |q⃛|² dt + w_force ∫ |F|² dt (+ w_time T with a free final time).
 
 Constraints: the anatomical range, |q̇| ≤ v_max, |q̈| ≤ a_max, |q⃛| ≤ j_max (q̈ from the dynamics at
-the nodes, q⃛ by differences), per-ligament static tension ≤ limit, stroke and force limits;
-boundary conditions per exercise type (point-to-point and waypoints rest to rest, cyclic periodic,
-holds at end range).
+the nodes, q⃛ by differences), per-ligament force ≤ limit, stroke and force limits; boundary
+conditions per exercise type (point-to-point and waypoints rest to rest with relaxed ligaments at
+the start, cyclic periodic, holds at end range).
+
+Numerics: decision variables are scaled to O(1) (angles in rad, forces in units of
+``force_scale_N``, δ2 in mm) and the rate limits are imposed as |rate / limit| ≤ 1, so that Ipopt
+sees well-conditioned rows; the initial guess is a minimum-jerk path between the waypoints with
+the actuator forces that make the model follow it (quasi-static holding plus inertia, the
+minimum-norm F of the platform map) and relaxed ligaments.
 
 Targets, limits, weights and the model parameters are ``opti.parameter``s: the NLP is built once
 and re-solved warm. ``sensitivity`` gives d q*(t)/d p for selected model parameters by the implicit
@@ -150,6 +164,7 @@ class Limits:
 class CollocationSettings:
     n_intervals: int = 40
     scheme: str = "trapezoidal"
+    ligament_states: bool = True  # δ2 as states (relaxation ~1 s); False: relaxed ligaments, δ2 = 0
     free_time: bool = False
     duration_bounds_s: tuple[float, float] = (0.5, 30.0)
     weight_time: float = 0.0
@@ -157,13 +172,17 @@ class CollocationSettings:
     weight_force: float = 1e-8
     hessian: str = "exact"
     ipopt_tol: float = 1e-6
-    max_iter: int = 500
+    max_iter: int = 300
+    expand: bool = False  # measured on the default model: expand=True builds far longer than it saves
+    force_scale_N: float = 100.0  # actuator forces are optimised in these units
 
     def __post_init__(self):
         if self.scheme not in SCHEMES:
             raise AnkleRehabError(f"scheme = {self.scheme!r}: allowed {', '.join(SCHEMES)}")
         if not isinstance(self.n_intervals, int) or self.n_intervals < 4:
             raise AnkleRehabError(f"n_intervals = {self.n_intervals!r}: need an integer >= 4")
+        if not self.force_scale_N > 0:
+            raise AnkleRehabError(f"force_scale_N = {self.force_scale_N!r}: must be positive")
 
 
 @dataclass(frozen=True)
@@ -171,7 +190,7 @@ class CollocationResult:
     status: str
     success: bool
     t: np.ndarray
-    x: np.ndarray  # (N+1) x n_x
+    x: np.ndarray  # (N+1) x n_x: [q, q̇, δ2 (with ligament states)]
     forces: np.ndarray  # (N+1) x n_act
     cost: float
     iterations: int
@@ -179,6 +198,8 @@ class CollocationResult:
     duration_s: float
     stats: Mapping = field(default_factory=dict)
     forces_mid: np.ndarray | None = None  # Hermite-Simpson: forces at the interval midpoints
+    cost_initial: float | None = None  # the cost of the minimum-jerk initial guess (same exercise)
+    x_mid: np.ndarray | None = None  # Hermite-Simpson: states at the interval midpoints
 
     def force_at(self, t: float) -> np.ndarray:
         """The control as the scheme defines it: linear (trapezoidal) or quadratic through the
@@ -210,6 +231,26 @@ def _platform_functions(platform):
         np.asarray(platform.geometry.length_max, float)
 
 
+def _min_jerk(exercise, N: int, T: float):
+    """q, q̇, q̈ at the N + 1 nodes: minimum-jerk pieces between the waypoints (rest at each),
+    or one piece and a hold for hold exercises."""
+    tau = np.linspace(0, 1, N + 1)
+    fr = np.array([w[0] for w in exercise.waypoints])
+    pts = exercise.points
+    if exercise.hold_fraction > 0:
+        fr, pts = np.array([0.0, 1 - exercise.hold_fraction, 1.0]), np.vstack([pts[0], pts[-1], pts[-1]])
+    q, qd, qdd = np.zeros((N + 1, 2)), np.zeros((N + 1, 2)), np.zeros((N + 1, 2))
+    for k in range(len(fr) - 1):
+        sel = (tau >= fr[k]) & (tau <= fr[k + 1])
+        d = (fr[k + 1] - fr[k]) * T
+        s = (tau[sel] - fr[k]) / (fr[k + 1] - fr[k])
+        dp = pts[k + 1] - pts[k]
+        q[sel] = pts[k] + np.outer(10 * s**3 - 15 * s**4 + 6 * s**5, dp)
+        qd[sel] = np.outer((30 * s**2 - 60 * s**3 + 30 * s**4) / d, dp)
+        qdd[sel] = np.outer((60 * s - 180 * s**2 + 120 * s**3) / d**2, dp)
+    return q, qd, qdd
+
+
 class CollocationProblem:
     """A collocation NLP for one exercise structure (number and timing of waypoints, cyclic or not,
     hold), built once; ``solve`` re-solves for new waypoint values, limits, weights and model
@@ -221,42 +262,57 @@ class CollocationProblem:
         self.model, self.platform, self.exercise, self.settings = model, platform, exercise, settings
         s = settings
         N = s.n_intervals
-        nx = int(model.f_rhs.size1_in(0))
-        n_act_in = int(model.f_rhs.size1_in(1))
         n_lig = len(model.ligament_names)
+        f_rhs = model.f_rhs_passive  # (x = [q, q̇, δ2], w_ext, p) -> (ẋ, f_lig, f_mus)
+        if int(f_rhs.size1_in(0)) != 4 + n_lig:
+            raise AnkleRehabError(f"model.f_rhs_passive: state size {f_rhs.size1_in(0)}, expected 4 + {n_lig} ligaments")
+        n_d = n_lig if s.ligament_states else 0
+        nx = 4 + n_d
         f_plat, self._lmin, self._lmax = _platform_functions(platform)
         n_F = int(f_plat.size1_out(0))
         self.names = element_names(model)
-        self.nx, self.n_F, self.n_lig = nx, n_F, n_lig
+        self.nx, self.n_F, self.n_lig, self.n_delta = nx, n_F, n_lig, n_d
+        # variable scales: X = sx * X_s, F = force_scale * U_s (δ2 in mm)
+        self._sx = np.r_[np.ones(4), np.full(n_d, 1e-3)]
+        fs = float(s.force_scale_N)
 
-        # one SX function per node: static cost integrand, static tensions, lengths, robot moment
-        q = ca.SX.sym("q", 2)
+        # one SX function per node: dynamics, cost integrand, ligament forces, actuator lengths
+        xs = ca.SX.sym("x", nx)
+        F = ca.SX.sym("F", n_F)
         w = ca.SX.sym("w", len(self.names))
         p = ca.SX.sym("p", len(model.p_nominal))
-        t_lig, f_mus, _, _, M_a, M_s = model.f_static(q, p)
-        integrand = ca.dot(w, ca.vertcat(t_lig**2, f_mus**2, ca.sumsqr(M_a), ca.sumsqr(M_s)))
-        theta = euler_xyz_from_R(model.f_foot_rotation(q))
-        L, Jw = f_plat(theta)
-        self.f_node = ca.Function("node", [q, w, p], [integrand, t_lig, L])
-        F = ca.SX.sym("F", n_F)
-        xs = ca.SX.sym("x", nx)
-        moment = ca.mtimes(ca.transpose(f_plat(euler_xyz_from_R(model.f_foot_rotation(xs[0:2])))[1]), F)
-        xdot = model.f_rhs(xs, ca.DM.zeros(n_act_in), ca.vertcat(ca.DM.zeros(3), moment), p)
-        self.f_dyn = ca.Function("dyn", [xs, F, p], [xdot])
+        qs = xs[0:2]
+        L, Jw = f_plat(euler_xyz_from_R(model.f_foot_rotation(qs)))
+        moment = ca.mtimes(ca.transpose(Jw), F)
+        x_model = xs if n_d else ca.vertcat(xs, ca.DM.zeros(n_lig))  # δ2 = 0: relaxed ligaments
+        xdot_m, f_lig, f_mus = f_rhs(x_model, ca.vertcat(ca.DM.zeros(3), moment), p)
+        xdot = xdot_m[0:nx]
+        _, _, _, _, M_a, M_s = model.f_static(qs, p)
+        integrand = ca.dot(w, ca.vertcat(f_lig**2, f_mus**2, ca.sumsqr(M_a), ca.sumsqr(M_s)))
+        opts = {"cse": True}  # the dynamics and the statics share the element geometry
+        self.f_node = ca.Function("node", [xs, F, p, w], [xdot, integrand, f_lig, L], opts)
+        self.f_dyn = ca.Function("dyn", [xs, F, p], [xdot], opts)
         self.f_moment = ca.Function("robot_moment", [xs, F], [moment])
+        # forces that make the model follow a given q̈ (ẋ is affine in F): minimum-norm solution
+        qdd_des = ca.SX.sym("qdd", 2)
+        B = ca.jacobian(xdot[2:4], F)
+        r = qdd_des - ca.substitute(xdot[2:4], F, ca.DM.zeros(n_F))
+        self.f_forces_for = ca.Function("forces_for", [xs, qdd_des, p],
+                                        [ca.mtimes(B.T, ca.solve(ca.mtimes(B, B.T), r))], opts)
 
         opti = ca.Opti()
         self.opti = opti
-        X = opti.variable(nx, N + 1)
-        U = opti.variable(n_F, N + 1)
-        self.X, self.U = X, U
+        Xs = opti.variable(nx, N + 1)
+        Us = opti.variable(n_F, N + 1)
+        SX_ = ca.repmat(ca.DM(self._sx), 1, N + 1)
+        X, U = Xs * SX_, fs * Us
+        self.Xs, self.Us, self.X, self.U = Xs, Us, X, U
         if s.free_time:
             T = opti.variable()
             opti.subject_to(opti.bounded(s.duration_bounds_s[0], T, s.duration_bounds_s[1]))
-            self.T = T
         else:
             T = opti.parameter()
-            self.T = T
+        self.T = T
         h = T / N
         P = opti.parameter(len(model.p_nominal))
         Wt = opti.parameter(len(self.names))
@@ -268,20 +324,23 @@ class CollocationProblem:
         self.par = dict(P=P, W=Wt, WP=WP, v_max=v_max, a_max=a_max, j_max=j_max, F_max=F_max,
                         lig_max=lig_max, q_lo=q_lo, q_hi=q_hi)
 
-        dyn = self.f_dyn.map(N + 1)
-        Xdot = dyn(X, U, ca.repmat(P, 1, N + 1))
+        Xdot, c_node, t_node, L_node = self.f_node.map(N + 1)(X, U, ca.repmat(P, 1, N + 1), ca.repmat(Wt, 1, N + 1))
+        inv_sx = ca.repmat(ca.DM(1 / self._sx), 1, N)  # defects in the variables' units
         if s.scheme == "trapezoidal":
-            opti.subject_to(X[:, 1:] - X[:, :-1] == h / 2 * (Xdot[:, 1:] + Xdot[:, :-1]))
+            self.defects = (X[:, 1:] - X[:, :-1] - h / 2 * (Xdot[:, 1:] + Xdot[:, :-1])) * inv_sx
+            opti.subject_to(self.defects == 0)
         else:
-            Xm = opti.variable(nx, N)
-            Um = opti.variable(n_F, N)
-            self.Xm, self.Um = Xm, Um
+            Xms = opti.variable(nx, N)
+            Ums = opti.variable(n_F, N)
+            Xm, Um = Xms * ca.repmat(ca.DM(self._sx), 1, N), fs * Ums
+            self.Xms, self.Ums, self.Xm, self.Um = Xms, Ums, Xm, Um
             Xmdot = self.f_dyn.map(N)(Xm, Um, ca.repmat(P, 1, N))
-            opti.subject_to(Xm == (X[:, 1:] + X[:, :-1]) / 2 + h / 8 * (Xdot[:, :-1] - Xdot[:, 1:]))
-            opti.subject_to(X[:, 1:] - X[:, :-1] == h / 6 * (Xdot[:, :-1] + 4 * Xmdot + Xdot[:, 1:]))
-            opti.subject_to(opti.bounded(-F_max, ca.vec(Um), F_max))
+            self.defects = ca.vertcat(
+                (Xm - (X[:, 1:] + X[:, :-1]) / 2 - h / 8 * (Xdot[:, :-1] - Xdot[:, 1:])) * inv_sx,
+                (X[:, 1:] - X[:, :-1] - h / 6 * (Xdot[:, :-1] + 4 * Xmdot + Xdot[:, 1:])) * inv_sx)
+            opti.subject_to(self.defects == 0)
+            opti.subject_to(opti.bounded(-F_max / fs, ca.vec(Ums), F_max / fs))
 
-        c_node, t_node, L_node = self.f_node.map(N + 1)(X[0:2, :], ca.repmat(Wt, 1, N + 1), ca.repmat(P, 1, N + 1))
         acc = Xdot[2:4, :]
         jerk = (acc[:, 1:] - acc[:, :-1]) / h
         trap = lambda row: h * (ca.sum2(row) - (row[:, 0] + row[:, -1]) / 2)  # noqa: E731
@@ -290,17 +349,18 @@ class CollocationProblem:
             cost = cost + s.weight_time * T
         opti.minimize(cost)
         self.cost_expr = cost
+        self.acc, self.ligament_forces, self.lengths = acc, t_node, L_node
 
-        # limits
+        # limits, each row scaled to O(1)
         opti.subject_to(opti.bounded(ca.vec(ca.repmat(q_lo, 1, N + 1)), ca.vec(X[0:2, :]), ca.vec(ca.repmat(q_hi, 1, N + 1))))
-        opti.subject_to(opti.bounded(-v_max, ca.vec(X[2:4, :]), v_max))
-        opti.subject_to(opti.bounded(-a_max, ca.vec(acc), a_max))
-        opti.subject_to(opti.bounded(-j_max, ca.vec(jerk), j_max))
-        opti.subject_to(opti.bounded(-F_max, ca.vec(U), F_max))
+        opti.subject_to(opti.bounded(-1, ca.vec(X[2:4, :]) / v_max, 1))
+        opti.subject_to(opti.bounded(-1, ca.vec(acc) / a_max, 1))
+        opti.subject_to(opti.bounded(-1, ca.vec(jerk) / j_max, 1))
+        opti.subject_to(opti.bounded(-F_max / fs, ca.vec(Us), F_max / fs))
         opti.subject_to(opti.bounded(ca.vec(ca.repmat(ca.DM(self._lmin), 1, N + 1)), ca.vec(L_node),
                                      ca.vec(ca.repmat(ca.DM(self._lmax), 1, N + 1))))
         if n_lig:
-            opti.subject_to(ca.vec(t_node) <= ca.vec(ca.repmat(lig_max, 1, N + 1)))
+            opti.subject_to(ca.vec(t_node) / fs <= ca.vec(ca.repmat(lig_max, 1, N + 1)) / fs)
 
         # boundary conditions and waypoints
         self.wp_nodes = [int(round(f * N)) for f, _ in exercise.waypoints]
@@ -309,32 +369,29 @@ class CollocationProblem:
         for k, node in enumerate(self.wp_nodes):
             if exercise.cyclic and node == N:
                 continue
-            opti.subject_to(X[0:2, node] == WP[:, k])
-        n_int = nx - 4
+            opti.subject_to(Xs[0:2, node] == WP[:, k])
         if exercise.cyclic:
-            opti.subject_to(X[0:4, N] == X[0:4, 0])
+            opti.subject_to(Xs[:, N] == Xs[:, 0])  # periodic, ligament states included
         else:
-            opti.subject_to(X[2:4, 0] == 0)
-            opti.subject_to(X[2:4, N] == 0)
-            if n_int:  # relaxed internal states at the start (δ2 = 0, l_ce at static equilibrium)
-                opti.subject_to(X[4:4 + n_lig, 0] == 0)
-                if nx > 4 + n_lig:
-                    opti.subject_to(X[4 + n_lig:, 0] == model.f_static_lce(WP[:, 0], P))
+            opti.subject_to(Xs[2:4, 0] == 0)
+            opti.subject_to(Xs[2:4, N] == 0)
+            if n_d:  # the patient starts relaxed
+                opti.subject_to(Xs[4:, 0] == 0)
         if exercise.hold_fraction > 0:
             first = int(round((1 - exercise.hold_fraction) * N))
             for node in range(first, N + 1):
-                opti.subject_to(X[0:2, node] == WP[:, n_wp - 1])
-                opti.subject_to(X[2:4, node] == 0)
+                opti.subject_to(Xs[0:2, node] == WP[:, n_wp - 1])
+                opti.subject_to(Xs[2:4, node] == 0)
 
         self._set_solver(s.ipopt_tol)
         self._last = None
 
     def _set_solver(self, tol: float) -> None:
         s = self.settings
-        ipopt = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": s.max_iter}
+        ipopt = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": s.max_iter, "mu_strategy": "adaptive"}
         if s.hessian == "limited-memory":
             ipopt["hessian_approximation"] = "limited-memory"
-        self.opti.solver("ipopt", {"expand": False, "print_time": False}, ipopt)
+        self.opti.solver("ipopt", {"expand": s.expand, "print_time": False, "detect_simple_bounds": True}, ipopt)
 
     # -- solving -----------------------------------------------------------------------------------
     def _set_parameters(self, exercise, limits, weights, p, duration_s):
@@ -362,44 +419,40 @@ class CollocationProblem:
         if not self.settings.free_time:
             o.set_value(self.T, duration_s)
 
-    def _initial_guess(self, exercise, p, duration_s):
-        """Waypoints joined by minimum-jerk pieces; internal states relaxed; zero forces."""
+    def initial_guess(self, exercise: Exercise | None = None, p=None):
+        """(X (nx x N+1), F (n_F x N+1)) of the cold start: minimum-jerk q between the waypoints,
+        relaxed ligaments (δ2 = 0) and the actuator forces that make the model follow that motion
+        (the quasi-static holding moment plus inertia, minimum-norm over the four actuators)."""
+        ex = self.exercise if exercise is None else exercise
         N = self.settings.n_intervals
-        o = self.opti
-        tau = np.linspace(0, 1, N + 1)
-        fr = np.array([w[0] for w in exercise.waypoints])
-        pts = exercise.points
-        q = np.zeros((N + 1, 2))
-        qd = np.zeros((N + 1, 2))
-        T = duration_s
-        for k in range(len(fr) - 1):
-            sel = (tau >= fr[k]) & (tau <= fr[k + 1])
-            s = (tau[sel] - fr[k]) / (fr[k + 1] - fr[k])
-            b = 10 * s**3 - 15 * s**4 + 6 * s**5
-            bd = (30 * s**2 - 60 * s**3 + 30 * s**4) / ((fr[k + 1] - fr[k]) * T)
-            q[sel] = pts[k] + np.outer(b, pts[k + 1] - pts[k])
-            qd[sel] = np.outer(bd, pts[k + 1] - pts[k])
-        if exercise.hold_fraction > 0:
-            first = int(round((1 - exercise.hold_fraction) * N))
-            s = np.clip(tau / (1 - exercise.hold_fraction), 0, 1)
-            b = 10 * s**3 - 15 * s**4 + 6 * s**5
-            q = pts[0] + np.outer(b, pts[-1] - pts[0])
-            qd = np.gradient(q, tau * T, axis=0)
-            qd[first:] = 0
+        q, qd, qdd = _min_jerk(ex, N, ex.duration_s)
         X0 = np.zeros((self.nx, N + 1))
-        X0[0:2] = q.T
-        X0[2:4] = qd.T
-        if self.nx > 4 + self.n_lig:
-            pv = self.model.p_nominal if p is None else np.asarray(p, float)
-            lce = self.model.f_static_lce.map(N + 1)(q.T, np.repeat(pv[:, None], N + 1, axis=1))
-            X0[4 + self.n_lig:] = np.asarray(lce)
-        o.set_initial(self.X, X0)
-        o.set_initial(self.U, 0)
-        if self.settings.scheme == "hermite-simpson":
-            o.set_initial(self.Xm, (X0[:, 1:] + X0[:, :-1]) / 2)
-            o.set_initial(self.Um, 0)
+        X0[0:2], X0[2:4] = q.T, qd.T
+        pv = self.model.p_nominal if p is None else np.asarray(p, float)
+        F0 = np.asarray(self.f_forces_for.map(N + 1)(X0, qdd.T, np.repeat(pv[:, None], N + 1, axis=1)))
+        return X0, F0
+
+    def _initial_guess(self, exercise, p):
+        o, s = self.opti, self.settings
+        X0, F0 = self.initial_guess(exercise, p)
+        sx = self._sx[:, None]
+        o.set_initial(self.Xs, X0 / sx)
+        o.set_initial(self.Us, F0 / s.force_scale_N)
+        if s.scheme == "hermite-simpson":
+            o.set_initial(self.Xms, (X0[:, 1:] + X0[:, :-1]) / 2 / sx)
+            o.set_initial(self.Ums, (F0[:, 1:] + F0[:, :-1]) / 2 / s.force_scale_N)
+        if s.free_time:
+            o.set_initial(self.T, exercise.duration_s)
+
+    def guess_cost(self, exercise: Exercise | None = None, p=None) -> float:
+        """The cost of the initial-guess trajectory under the parameters set last (the reference
+        a plan's optimised cost is compared with)."""
+        ex = self.exercise if exercise is None else exercise
+        X0, F0 = self.initial_guess(ex, p)
+        sub = [self.Xs == X0 / self._sx[:, None], self.Us == F0 / self.settings.force_scale_N]
         if self.settings.free_time:
-            o.set_initial(self.T, duration_s)
+            sub.append(self.T == ex.duration_s)
+        return float(self.opti.value(self.cost_expr, sub + self.opti.value_parameters()))
 
     def solve(self, exercise: Exercise | None = None, limits: Limits = Limits(), weights: Mapping[str, float] | None = None,
               p=None, warm_start: bool = True) -> CollocationResult:
@@ -413,11 +466,12 @@ class CollocationProblem:
             from optimize.spline_problem import TABLE_6_3_WEIGHTS  # noqa: PLC0415
             weights = {k: v for k, v in TABLE_6_3_WEIGHTS.items() if k in self.names}
         self._set_parameters(ex, limits, weights, p, ex.duration_s)
-        if warm_start and self._last is not None:
+        warm = bool(warm_start and self._last is not None)
+        if warm:
             self.opti.set_initial(self._last.value_variables())
             self.opti.set_initial(self.opti.lam_g, self._last.value(self.opti.lam_g))
         else:
-            self._initial_guess(ex, p, ex.duration_s)
+            self._initial_guess(ex, p)
         t0 = time.perf_counter()
         try:
             sol = self.opti.solve()
@@ -429,19 +483,21 @@ class CollocationProblem:
         st = self.opti.stats()
         status = str(st.get("return_status", "unknown"))
         ok = ok_call and bool(st.get("success", False)) and status in SUCCESS_STATUSES
-        warm = bool(warm_start and self._last is not None)
         if ok:
             self._last = sol
-        X = np.asarray(sol.value(self.X)).reshape(self.nx, -1).T
-        U = np.asarray(sol.value(self.U)).reshape(self.n_F, -1).T
+        val = lambda e, n: np.asarray(sol.value(e)).reshape(n, -1).T  # noqa: E731
+        X, U = val(self.X, self.nx), val(self.U, self.n_F)
         T = float(sol.value(self.T))
+        hs = self.settings.scheme == "hermite-simpson"
         stats = {"solver": "ipopt", "return_status": status, "iterations": int(st.get("iter_count", -1)),
                  "success": ok, "scheme": self.settings.scheme, "n_intervals": self.settings.n_intervals,
-                 "warm_start": warm}
-        Um = (np.asarray(sol.value(self.Um)).reshape(self.n_F, -1).T if self.settings.scheme == "hermite-simpson" else None)
+                 "ligament_states": self.settings.ligament_states, "warm_start": warm,
+                 "t_wall_total_s": float(st.get("t_wall_total", elapsed))}
         return CollocationResult(status, ok, np.linspace(0, T, self.settings.n_intervals + 1), X, U,
                                  float(sol.value(self.cost_expr)), int(st.get("iter_count", -1)), elapsed, T, stats,
-                                 forces_mid=Um)
+                                 forces_mid=val(self.Um, self.n_F) if hs else None,
+                                 cost_initial=self.guess_cost(ex, p),
+                                 x_mid=val(self.Xm, self.nx) if hs else None)
 
     # -- sensitivity ------------------------------------------------------------------------------
     def sensitivity(self, parameter_names: Sequence[str], exercise: Exercise | None = None,
@@ -488,7 +544,7 @@ class CollocationProblem:
         rhs = -np.vstack([Hp[:, idx], Ba[:, idx]])
         dz = np.linalg.lstsq(K, rhs, rcond=None)[0][:nz]
         # the q rows of X inside z
-        Fq = ca.Function("q_of_z", [z], [ca.vec(self.X[0:2, :])])
+        Fq = ca.Function("q_of_z", [z], [ca.vec(self.Xs[0:2, :])])
         Jq = np.asarray(ca.Function("dq_dz", [z], [ca.jacobian(Fq(z), z)])(zv))
         n = self.settings.n_intervals + 1
         return res.q, (Jq @ dz).reshape(n, 2, len(idx))

@@ -42,17 +42,26 @@ def bowl_model(centre=(0.35, 0.1), ligaments=("ATaFL", "CFL", "LTaCL", "PTaFL"))
     )
 
 
-def dynamic_bowl_model(centre=(0.35, 0.1), inertia=0.05, stiffness=5.0, damping=1.0):
-    """bowl_model plus a 2-DOF passive dynamics with the f_rhs signature (x = [q, q̇], no internal
-    states): I q̈ = -K q - B q̇ + (M_x, M_y) of the external wrench."""
+def dynamic_bowl_model(centre=(0.35, 0.1), inertia=0.05, stiffness=5.0, damping=1.0, tau=1.0, k_serial=2e4):
+    """bowl_model plus a 2-DOF passive dynamics with the core model's ``f_rhs_passive`` signature
+    (x = [q, q̇, δ2 (per ligament)], w_ext, p) -> (ẋ, f_lig, f_mus):
+    I q̈ = -K q - B q̇ - Rᵀ k δ2 + (M_x, M_y) of the external wrench, each ligament a bowl tension
+    plus a serial spring k δ2 that relaxes with time constant ``tau`` (δ̇2 = R q̇ - δ2/τ, moment
+    arms R of 1-4 cm)."""
     m = bowl_model(centre)
-    x = ca.SX.sym("x", 4)
-    act = ca.SX.sym("act", 0)
+    n = len(m.ligament_names)
+    x = ca.SX.sym("x", 4 + n)
     w = ca.SX.sym("w", 6)
     p = ca.SX.sym("p", 2)
-    qdd = (-stiffness * x[0:2] - damping * x[2:4] + w[3:5]) / inertia
-    m.f_rhs = ca.Function("rhs", [x, act, w, p], [ca.vertcat(x[2:4], qdd)])
-    m.n_states = 4
+    q, qd, d2 = x[0:2], x[2:4], x[4:]
+    R = ca.DM([[0.01 * (1 + k), -0.005 * k] for k in range(n)])  # dL/dq (m/rad)
+    t_static = m.f_static(q, p)[0]
+    f_lig = t_static + k_serial * d2
+    qdd = (-stiffness * q - damping * qd - ca.mtimes(R.T, k_serial * d2) + w[3:5]) / inertia
+    d2dot = ca.mtimes(R, qd) - d2 / tau
+    m.f_rhs_passive = ca.Function("rhs_passive", [x, w, p], [ca.vertcat(qd, qdd, d2dot), f_lig, ca.DM.zeros(0, 1)],
+                                  ["x", "w_ext", "p"], ["x_dot", "f_lig", "f_mus"])
+    m.n_states = 4 + n
     return m
 
 
