@@ -1,6 +1,7 @@
-"""Benchmarks of optimize/: the Table 6.3 problem (ours: Ipopt with exact CasADi derivatives vs
-scipy SLSQP with finite-difference gradients, the approach of the thesis's fmincon, on the identical
-cost function, start and constraints), and collocation N = 100 cold vs warm re-solve."""
+"""Benchmarks of optimize/: the Table 6.3 problem (ours: Ipopt with exact CasADi gradients through
+the compiled integrand vs scipy SLSQP with finite-difference gradients on the plain casadi cost,
+the approach of the thesis's fmincon; identical cost, start and constraints), and collocation
+N = 100, cold solve and warm re-solve for a new target. Times are best of 3."""
 from __future__ import annotations
 
 import math
@@ -9,33 +10,59 @@ import time
 import numpy as np
 
 
-def bench_table63(model):
+def _best(fn, n=3):
+    out = [fn() for _ in range(n)]
+    return min(out, key=lambda r: r[0])
+
+
+def bench_table63(model, repeats=3):
     from scipy.optimize import minimize
 
+    from anklerehab.compiled import cache_directory
     from optimize import spline_problem as SP
 
+    # ours: compiled integrand from the on-disk cache; the first build of a process may compile
+    before = set(cache_directory().glob("path_cost_integrand_*.so"))
     t0 = time.perf_counter()
-    pr = SP.SplinePathProblem(model)
-    build = time.perf_counter() - t0
-    res = pr.solve()
-    par = pr.parameters(SP.TABLE_6_3_START, SP.TABLE_6_3_END, SP.TABLE_6_3_WEIGHTS)
-    lbx, ubx = pr.bounds(SP.TABLE_6_3_START, SP.TABLE_6_3_END)
-    f = lambda x: float(pr.f_cost(x, par))  # noqa: E731  identical cost
-    # identical constraints, as numeric functions of z
-    nlp_g = pr.solver.get_function("nlp_g")
-    gf = lambda x: np.asarray(nlp_g(x, par)).ravel()  # noqa: E731
+    SP.SplinePathProblem(model, compiled=True)
+    first_build = time.perf_counter() - t0
+    compiled_now = set(cache_directory().glob("path_cost_integrand_*.so")) != before
+
+    def cold():
+        t = time.perf_counter()
+        pr = SP.SplinePathProblem(model, compiled=True)  # fresh object, library from the cache
+        build = time.perf_counter() - t
+        r = pr.solve()
+        return r.solve_time_s, r, build, pr
+
+    t_cold, res, build, pr = _best(cold, repeats)
+    t_warm, res_w = _best(lambda: (lambda r: (r.solve_time_s, r))(pr.solve()), repeats)
+
+    # baseline: SLSQP + finite differences on the plain (VM) casadi cost, identical start
+    plain = SP.SplinePathProblem(model)
+    par = plain.parameters(SP.TABLE_6_3_START, SP.TABLE_6_3_END, SP.TABLE_6_3_WEIGHTS)
+    lbx, ubx = plain.bounds(SP.TABLE_6_3_START, SP.TABLE_6_3_END)
+    f = lambda x: float(plain.f_cost(x, par))  # noqa: E731  identical cost
+    nlp_g = plain.solver.get_function("nlp_g")
+    gf = lambda x: np.asarray(nlp_g(x, par)).ravel()  # noqa: E731  identical constraints
     # only the finite sides (an infinite bound would give inf - inf = nan in SLSQP's differences)
-    up, lo = np.isfinite(pr.ubg), np.isfinite(pr.lbg)
-    cons = [{"type": "ineq", "fun": lambda x: (pr.ubg - gf(x))[up]},
-            {"type": "ineq", "fun": lambda x: (gf(x) - pr.lbg)[lo]}]
-    z0 = pr.decision_from_keypoints(res.keypoints_initial)
-    t0 = time.perf_counter()
-    sl = minimize(f, z0, method="SLSQP", bounds=list(zip(lbx, ubx)), constraints=cons,
-                  options={"maxiter": 300, "ftol": 1e-9})
-    t_slsqp = time.perf_counter() - t0
-    return {"build_s": build, "ours_s": res.solve_time_s, "ours_iter": res.iterations, "ours_cost": res.cost_final,
-            "ours_status": res.status, "C0": res.cost_initial, "slsqp_s": t_slsqp, "slsqp_iter": int(sl.nit),
-            "slsqp_cost": float(sl.fun), "slsqp_success": bool(sl.success), "end_deg": np.degrees(res.end_rad).tolist()}
+    up, lo = np.isfinite(plain.ubg), np.isfinite(plain.lbg)
+    cons = [{"type": "ineq", "fun": lambda x: (plain.ubg - gf(x))[up]},
+            {"type": "ineq", "fun": lambda x: (gf(x) - plain.lbg)[lo]}]
+    z0 = plain.decision_from_keypoints(res.keypoints_initial)
+
+    def slsqp():
+        t = time.perf_counter()
+        sl = minimize(f, z0, method="SLSQP", bounds=list(zip(lbx, ubx)), constraints=cons,
+                      options={"maxiter": 300, "ftol": 1e-9})
+        return time.perf_counter() - t, sl
+
+    t_slsqp, sl = _best(slsqp, repeats)
+    return {"first_build_s": first_build, "compiled_now": compiled_now, "compiled": pr.compiled, "build_s": build,
+            "cold_s": t_cold, "warm_s": t_warm, "ours_iter": res.iterations, "warm_iter": res_w.iterations,
+            "ours_cost": res.cost_final, "warm_cost": res_w.cost_final, "ours_status": res.status, "C0": res.cost_initial,
+            "slsqp_s": t_slsqp, "slsqp_iter": int(sl.nit), "slsqp_cost": float(sl.fun),
+            "slsqp_success": bool(sl.success), "end_deg": np.degrees(res.end_rad).tolist()}
 
 
 def bench_collocation(model, N=100):
@@ -58,17 +85,22 @@ def main() -> None:
 
     model = build_default_model()
     r = bench_table63(model)
-    print("Table 6.3 key-point problem (full default model)")
-    print(f"  ours  (Ipopt, exact gradients): {r['ours_s']:.3f} s, {r['ours_iter']} it, C0 = {r['C0']:.5g}, "
-          f"Cf = {r['ours_cost']:.5g} ({r['ours_status']}); NLP build {r['build_s']:.2f} s")
-    print(f"  SLSQP (finite differences)    : {r['slsqp_s']:.3f} s, {r['slsqp_iter']} it, Cf = {r['slsqp_cost']:.5g} "
-          f"(success {r['slsqp_success']})")
-    print(f"  speed-up SLSQP/ours: {r['slsqp_s'] / r['ours_s']:.1f}x   (target: ours < 0.5 s, >= 20x)")
+    print("Table 6.3 key-point problem (full default model), best of 3", flush=True)
+    print(f"  compiled integrand: {r['compiled']}; first build in this process {r['first_build_s']:.2f} s "
+          f"({'compiled the library now: one-off' if r['compiled_now'] else 'library from the cache, no compile'})")
+    print(f"  ours  cold (fresh problem, cached library): {r['cold_s']:.3f} s, {r['ours_iter']} it, "
+          f"C0 = {r['C0']:.5g}, Cf = {r['ours_cost']:.6g} ({r['ours_status']}); problem build {r['build_s']:.2f} s")
+    print(f"  ours  warm re-solve (same object)         : {r['warm_s']:.3f} s, {r['warm_iter']} it, Cf = {r['warm_cost']:.6g}")
+    print(f"  SLSQP (finite differences, plain casadi)  : {r['slsqp_s']:.3f} s, {r['slsqp_iter']} it, "
+          f"Cf = {r['slsqp_cost']:.6g} (success {r['slsqp_success']})")
+    print(f"  same optimum: |Cf_ours - Cf_slsqp| / Cf = {abs(r['ours_cost'] - r['slsqp_cost']) / r['slsqp_cost']:.1e}")
+    print(f"  speed-up SLSQP/ours: cold {r['slsqp_s'] / r['cold_s']:.1f}x, warm {r['slsqp_s'] / r['warm_s']:.1f}x   "
+          f"(target: cold < 0.5 s, >= 20x)", flush=True)
     c = bench_collocation(model)
     print("Collocation N = 100, trapezoidal, full model")
     print(f"  build {c['build_s']:.2f} s; cold {c['cold_s']:.2f} s ({c['cold_iter']} it, {c['cold_status']}); "
-          f"warm re-solve {c['warm_s']:.2f} s ({c['warm_iter']} it, {c['warm_status']}); "
-          f"cold/warm {c['cold_s'] / max(c['warm_s'], 1e-9):.1f}x")
+          f"warm re-solve, new target {c['warm_s']:.2f} s ({c['warm_iter']} it, {c['warm_status']}); "
+          f"cold/warm {c['cold_s'] / max(c['warm_s'], 1e-9):.1f}x", flush=True)
 
 
 if __name__ == "__main__":

@@ -186,7 +186,13 @@ class SplinePathProblem:
     """The key-point NLP, built once for a model and settings; ``solve`` takes start, end, weights
     and the model parameters as NLP parameters."""
 
-    def __init__(self, model, settings: SplineSettings = SplineSettings(), expand: bool = False):
+    def __init__(self, model, settings: SplineSettings = SplineSettings(), expand: bool = False,
+                 compiled: bool = False, cache_dir=None):
+        """``compiled=True`` evaluates the per-pose integrand (and its reverse derivative) through
+        generated C code (``anklerehab.compiled``, cached on disk: the first build compiles for
+        minutes with the full model, later ones load the library). Same cost, same optimum; only
+        with the limited-memory Hessian (the second-derivative code of the full model is too large
+        for gcc), otherwise the casadi integrand is used."""
         self.model = model
         self.settings = s = settings
         self.names = element_names(model)
@@ -202,6 +208,16 @@ class SplinePathProblem:
         p = ca.MX.sym("p", self.n_p)
         P = self._keypoints(z, start, end_nom)
         self.f_point = integrand_function(model)
+        self.compiled = False
+        if compiled and s.hessian == "limited-memory":
+            from anklerehab.compiled import compiled_function
+
+            # avoid_stack: ~2e5 stack locals otherwise make gcc need many GB; "reverse" gives the
+            # exact gradient, all a quasi-Newton Ipopt needs
+            f_c = compiled_function(self.f_point, derivatives="reverse", opt="-O1",
+                                    codegen={"avoid_stack": True}, cache_dir=cache_dir)
+            self.compiled = f_c is not self.f_point
+            self.f_point = f_c
         cost, mid, integrand, dgam = path_cost(model, P, w, p, s, self.f_point)
         # the thesis's rule is always available for reporting, whichever quadrature is optimised
         cost_u, mid_u, integrand_u, dgam_u = path_cost(model, P, w, p, SplineSettings(

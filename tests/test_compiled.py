@@ -152,3 +152,19 @@ def test_native_function_matches_and_has_zero_copy_buffers(tmp_path):
 def test_unknown_derivatives_option_is_refused():
     with pytest.raises(ValueError, match="derivatives"):
         C.derivative_functions(_fn(), derivatives="second")
+
+
+@needs_gcc
+def test_spline_problem_compiled_gives_the_same_optimum(tmp_path):
+    from optimize import spline_problem as SP
+    from test_optimize_standins import bowl_model
+
+    W = {"ATaFL": 1e-4, "CFL": 1e-4, SP.MU_ANKLE: 1e-2, SP.MU_SUBTALAR: 1e-2}
+    model = bowl_model(centre=(0.5, 0.2))
+    plain = SP.SplinePathProblem(model)
+    fast = SP.SplinePathProblem(model, compiled=True, cache_dir=tmp_path)
+    assert fast.compiled and not plain.compiled
+    a, b = plain.solve(weights=W), fast.solve(weights=W)
+    assert a.success and b.success and a.iterations == b.iterations
+    assert b.cost_final == pytest.approx(a.cost_final, rel=1e-12)
+    np.testing.assert_allclose(b.keypoints, a.keypoints, rtol=0, atol=1e-10)
