@@ -130,18 +130,18 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     elif method == "collocation":
         T = duration if duration is not None else 4.0
         ex = C.point_to_point(start, end, T)
-        problem = C.CollocationProblem(model, plat_obj(plat), ex, C.CollocationSettings(n_intervals=max(4 * segments, 20)))
+        problem = C.CollocationProblem(model, plat_obj(plat), ex, C.CollocationSettings(n_intervals=max(8 * segments, 30)))
         res = problem.solve(ex, weights={k: v for k, v in weights.items()})
         # the cost of the straight-line minimum-jerk guess is the reference
         summary = {"status": res.status, "success": res.success, "method": "collocation",
-                   "cost_initial": None, "cost_final": res.cost, "iterations": res.iterations,
+                   "cost_initial": res.cost_initial, "cost_final": res.cost, "iterations": res.iterations,
                    "solve_time_s": res.solve_time_s, "end_deg": np.degrees(res.q[-1]).tolist()}
         if not res.success:
             raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
         t, q, qd = PL.resample(res.t, res.q, res.qdot, period)
         impedance = PL.impedance_schedule([0.0, t[-1]])
         limits = C.Limits().as_dict()
-        stats = dict(res.stats, cost=res.cost)
+        stats = dict(res.stats, cost=res.cost, cost_initial=res.cost_initial)
     else:
         raise AnkleRehabError(f"--method = {method!r}: allowed spline, collocation")
     plan = PL.build_plan(t, q, qd, model=model, platform=plat,

@@ -168,8 +168,8 @@ class CollocationSettings:
     free_time: bool = False
     duration_bounds_s: tuple[float, float] = (0.5, 30.0)
     weight_time: float = 0.0
-    weight_jerk: float = 1e-6
-    weight_force: float = 1e-8
+    weight_jerk: float = 1e-4  # smaller lets the trapezoidal optimum chatter at the node scale (Ipopt cycles)
+    weight_force: float = 1e-6  # also fixes the actuator forces' null space (4 forces, 2 moments that move the foot)
     hessian: str = "exact"
     ipopt_tol: float = 1e-6
     max_iter: int = 300
@@ -324,7 +324,18 @@ class CollocationProblem:
         self.par = dict(P=P, W=Wt, WP=WP, v_max=v_max, a_max=a_max, j_max=j_max, F_max=F_max,
                         lig_max=lig_max, q_lo=q_lo, q_hi=q_hi)
 
-        Xdot, c_node, t_node, L_node = self.f_node.map(N + 1)(X, U, ca.repmat(P, 1, N + 1), ca.repmat(Wt, 1, N + 1))
+        # Lifted node outputs Y = [ẋ; cost integrand; f_lig; l] (scaled by sy), Y == node(X, U): the
+        # model enters the NLP only through these rows, whose derivatives come from one SX Jacobian
+        # and Hessian per node (see _lift); everything else is linear or quadratic in (X, U, Y).
+        self._sy = np.r_[np.ones(2), np.full(2, 10.0), np.full(n_d, 1e-3), 1.0, np.full(n_lig, fs), np.ones(n_F)]
+        self._lifts = []
+        ny = len(self._sy)
+        Ys = opti.variable(ny, N + 1)
+        Y = Ys * ca.repmat(ca.DM(self._sy), 1, N + 1)
+        self.Ys = Ys
+        Xdot, c_node, t_node, L_node = Y[0:nx, :], Y[nx, :], Y[nx + 1:nx + 1 + n_lig, :], Y[nx + 1 + n_lig:, :]
+        self._lift_later = [(self._scaled(self.f_node, ny), ca.vertcat(Xs, Us), Ys,
+                             [ca.repmat(P, 1, N + 1), ca.repmat(Wt, 1, N + 1)])]
         inv_sx = ca.repmat(ca.DM(1 / self._sx), 1, N)  # defects in the variables' units
         if s.scheme == "trapezoidal":
             self.defects = (X[:, 1:] - X[:, :-1] - h / 2 * (Xdot[:, 1:] + Xdot[:, :-1])) * inv_sx
@@ -334,7 +345,10 @@ class CollocationProblem:
             Ums = opti.variable(n_F, N)
             Xm, Um = Xms * ca.repmat(ca.DM(self._sx), 1, N), fs * Ums
             self.Xms, self.Ums, self.Xm, self.Um = Xms, Ums, Xm, Um
-            Xmdot = self.f_dyn.map(N)(Xm, Um, ca.repmat(P, 1, N))
+            Yms = opti.variable(nx, N)
+            self.Yms = Yms
+            Xmdot = Yms * ca.repmat(ca.DM(self._sy[:nx]), 1, N)
+            self._lift_later.append((self._scaled(self.f_dyn, nx), ca.vertcat(Xms, Ums), Yms, [ca.repmat(P, 1, N)]))
             self.defects = ca.vertcat(
                 (Xm - (X[:, 1:] + X[:, :-1]) / 2 - h / 8 * (Xdot[:, :-1] - Xdot[:, 1:])) * inv_sx,
                 (X[:, 1:] - X[:, :-1] - h / 6 * (Xdot[:, :-1] + 4 * Xmdot + Xdot[:, 1:])) * inv_sx)
@@ -383,15 +397,76 @@ class CollocationProblem:
                 opti.subject_to(Xs[0:2, node] == WP[:, n_wp - 1])
                 opti.subject_to(Xs[2:4, node] == 0)
 
+        for lift in self._lift_later:  # last: _derivatives relies on these rows closing g
+            self._lift(*lift)
+        self._derivatives()
         self._set_solver(s.ipopt_tol)
         self._last = None
 
-    def _set_solver(self, tol: float) -> None:
+    def _scaled(self, f, ny):
+        """f (x, F, *par) -> (y, ...) as a function of the scaled variables v = [x_s; F_s] returning
+        the scaled y (its first ``ny`` outputs stacked, divided by sy)."""
+        nv = self.nx + self.n_F
+        v = ca.SX.sym("v", nv)
+        par = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(2, f.n_in())]
+        x = v[:self.nx] * ca.DM(self._sx)
+        F = v[self.nx:] * self.settings.force_scale_N
+        y = ca.vertcat(*f.call([x, F, *par]))[:ny] / ca.DM(self._sy[:ny])
+        return ca.Function(f.name() + "_scaled", [v, *par], [y], {"cse": True})
+
+    def _lift(self, g, V, Ys, par):
+        """Add the rows vec(Y_s) - vec(g(V, par)) = 0 and remember what _derivatives needs."""
+        M = int(V.shape[1])
+        rows_before = int(self.opti.g.shape[0]) if self.opti.g is not None and self.opti.g.numel() else 0
+        self.opti.subject_to(ca.vec(Ys) - ca.vec(g.map(M)(V, *par)) == 0)
+        self._lifts.append((g, V, Ys, par, M, rows_before))
+
+    def _derivatives(self):
+        """Ipopt's constraint Jacobian and Lagrangian Hessian with the model's part from one SX
+        Jacobian / Hessian per node (block diagonal), the rest by CasADi's MX AD: the MX AD of the
+        mapped 50 k-instruction model function is ~20x slower per iteration than this."""
+        o = self.opti
+        z, g, pp = o.x, o.g, o.p
+        n_rest = self._lifts[0][5]
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", g.shape[0])
+        g_rest = g[:n_rest]
+        jac_parts = [ca.jacobian(g_rest, z)]
+        H = ca.hessian(lam_f * o.f + ca.dot(lam_g[:n_rest], g_rest), z)[0]
+        const = lambda e: ca.DM(ca.Function("c", [z, pp], [e])(0, 0))  # noqa: E731  (selection matrices)
+        for g_k, V, Ys, par, M, r0 in self._lifts:
+            nv, ny = int(V.shape[0]), int(Ys.shape[0])
+            Perm = const(ca.jacobian(ca.vec(V), z))  # z -> [v_0; v_1; ...]
+            Sel = const(ca.jacobian(ca.vec(Ys), z))
+            v = ca.SX.sym("v", nv)
+            psyms = [ca.SX.sym("p%d" % i, g_k.sparsity_in(i + 1)) for i in range(len(par))]
+            nu = ca.SX.sym("nu", ny)
+            yk = g_k(v, *psyms)
+            f_jac = ca.Function("jac_" + g_k.name(), [v, *psyms], [ca.jacobian(yk, v)], {"cse": True})
+            f_hes = ca.Function("hes_" + g_k.name(), [v, *psyms, nu], [ca.hessian(ca.dot(nu, yk), v)[0]], {"cse": True})
+            Vv = ca.reshape(ca.mtimes(Perm, z), nv, M)
+            Jb = f_jac.map(M)(Vv, *par)
+            nu_all = ca.reshape(lam_g[r0:r0 + ny * M], ny, M)
+            Hb = f_hes.map(M)(Vv, *par, nu_all)
+            Jbd = ca.diagcat(*[Jb[:, k * nv:(k + 1) * nv] for k in range(M)])
+            Hbd = ca.diagcat(*[Hb[:, k * nv:(k + 1) * nv] for k in range(M)])
+            jac_parts.append(Sel - ca.mtimes(Jbd, Perm))
+            H = H - ca.mtimes([Perm.T, Hbd, Perm])
+        self._jac_g = ca.Function("nlp_jac_g", [z, pp], [g, ca.vertcat(*jac_parts)], ["x", "p"], ["g", "jac_g_x"])
+        self._hess_lag = ca.Function("nlp_hess_l", [z, pp, lam_f, lam_g], [ca.triu(H)],
+                                     ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+
+    def _set_solver(self, tol: float, warm: bool = False) -> None:
         s = self.settings
         ipopt = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": s.max_iter, "mu_strategy": "adaptive"}
+        if warm:  # start the barrier near the previous solution's instead of at 0.1
+            ipopt.update(warm_start_init_point="yes", mu_init=1e-5, warm_start_bound_push=1e-6,
+                         warm_start_mult_bound_push=1e-6, warm_start_slack_bound_push=1e-6)
+        self._solver_mode = (tol, warm)
         if s.hessian == "limited-memory":
             ipopt["hessian_approximation"] = "limited-memory"
-        self.opti.solver("ipopt", {"expand": s.expand, "print_time": False, "detect_simple_bounds": True}, ipopt)
+        self.opti.solver("ipopt", {"expand": s.expand, "print_time": False, "jac_g": self._jac_g,
+                                   "hess_lag": self._hess_lag}, ipopt)
 
     # -- solving -----------------------------------------------------------------------------------
     def _set_parameters(self, exercise, limits, weights, p, duration_s):
@@ -432,26 +507,36 @@ class CollocationProblem:
         F0 = np.asarray(self.f_forces_for.map(N + 1)(X0, qdd.T, np.repeat(pv[:, None], N + 1, axis=1)))
         return X0, F0
 
-    def _initial_guess(self, exercise, p):
-        o, s = self.opti, self.settings
+    def _guess_values(self, exercise, p) -> list:
+        """[(variable, value)] of the cold start in the variables' scaled units, lifted outputs
+        evaluated at the guess (so the lifting rows hold exactly)."""
+        s = self.settings
         X0, F0 = self.initial_guess(exercise, p)
-        sx = self._sx[:, None]
-        o.set_initial(self.Xs, X0 / sx)
-        o.set_initial(self.Us, F0 / s.force_scale_N)
+        sx, fs = self._sx[:, None], s.force_scale_N
+        pv = self.model.p_nominal if p is None else np.asarray(p, float)
+        wv = np.asarray(self.opti.value(self.par["W"], self.opti.value_parameters())).ravel()
+        V0 = np.vstack([X0 / sx, F0 / fs])
+        out = [(self.Xs, X0 / sx), (self.Us, F0 / fs)]
         if s.scheme == "hermite-simpson":
-            o.set_initial(self.Xms, (X0[:, 1:] + X0[:, :-1]) / 2 / sx)
-            o.set_initial(self.Ums, (F0[:, 1:] + F0[:, :-1]) / 2 / s.force_scale_N)
+            Vm = (V0[:, 1:] + V0[:, :-1]) / 2
+            out += [(self.Xms, Vm[:self.nx]), (self.Ums, Vm[self.nx:])]
+        for g_k, _, Ys, par, M, _ in self._lifts:
+            V = V0 if Ys is self.Ys else Vm
+            pars = [np.repeat(pv[:, None], M, 1), np.repeat(wv[:, None], M, 1)][:len(par)]
+            out.append((Ys, np.asarray(g_k.map(M)(V, *pars))))
         if s.free_time:
-            o.set_initial(self.T, exercise.duration_s)
+            out.append((self.T, exercise.duration_s))
+        return out
+
+    def _initial_guess(self, exercise, p):
+        for var, val in self._guess_values(exercise, p):
+            self.opti.set_initial(var, val)
 
     def guess_cost(self, exercise: Exercise | None = None, p=None) -> float:
         """The cost of the initial-guess trajectory under the parameters set last (the reference
         a plan's optimised cost is compared with)."""
         ex = self.exercise if exercise is None else exercise
-        X0, F0 = self.initial_guess(ex, p)
-        sub = [self.Xs == X0 / self._sx[:, None], self.Us == F0 / self.settings.force_scale_N]
-        if self.settings.free_time:
-            sub.append(self.T == ex.duration_s)
+        sub = [var == val for var, val in self._guess_values(ex, p)]
         return float(self.opti.value(self.cost_expr, sub + self.opti.value_parameters()))
 
     def solve(self, exercise: Exercise | None = None, limits: Limits = Limits(), weights: Mapping[str, float] | None = None,
@@ -467,6 +552,8 @@ class CollocationProblem:
             weights = {k: v for k, v in TABLE_6_3_WEIGHTS.items() if k in self.names}
         self._set_parameters(ex, limits, weights, p, ex.duration_s)
         warm = bool(warm_start and self._last is not None)
+        if self._solver_mode[1] != warm:
+            self._set_solver(self._solver_mode[0], warm)
         if warm:
             self.opti.set_initial(self._last.value_variables())
             self.opti.set_initial(self.opti.lam_g, self._last.value(self.opti.lam_g))
