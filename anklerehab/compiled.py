@@ -40,6 +40,8 @@ import numpy as np
 from anklerehab.errors import SolverError
 
 CACHE_ENV = "ANKLEREHAB_CACHE"
+# Overrides every optimisation level (e.g. "-O0" in the test suite, where compile time dominates).
+OPT_ENV = "ANKLEREHAB_COMPILE_OPT"
 COMPILER = "gcc"  # module attribute so tests (and users) can point it elsewhere
 DERIVATIVES = (False, "forward", "reverse", "all")
 
@@ -81,7 +83,11 @@ def generate_source(f: ca.Function, derivatives=False, codegen: dict | None = No
 
 
 def _flags(opt: str, flags: Sequence[str] | None) -> list[str]:
-    return list(flags) if flags is not None else [opt, "-fPIC", "-shared"]
+    fl = list(flags) if flags is not None else [opt, "-fPIC", "-shared"]
+    override = os.environ.get(OPT_ENV)
+    if override:
+        fl = [override if f.startswith("-O") else f for f in fl]
+    return fl
 
 
 def compile_library(f: ca.Function, *, derivatives=False, opt: str = "-O1",

@@ -68,6 +68,7 @@ def test_exact_hessian_and_an_nlp_through_the_external(tmp_path):
 
 @needs_gcc
 def test_second_call_is_a_cache_hit(tmp_path, monkeypatch):
+    monkeypatch.delenv(C.OPT_ENV, raising=False)  # the suite's -O0 override would merge -O1 and -O2
     f = _fn()
     lib = C.compile_library(f, cache_dir=tmp_path)
     mtime = lib.stat().st_mtime_ns
@@ -81,6 +82,16 @@ def test_second_call_is_a_cache_hit(tmp_path, monkeypatch):
     assert C.compile_library(f, cache_dir=tmp_path, derivatives="reverse") != lib
     assert len(calls) == 2
     assert sorted(p.suffix for p in tmp_path.iterdir()) == [".so"] * 3
+
+
+@needs_gcc
+def test_optimisation_override_from_the_environment(tmp_path, monkeypatch):
+    monkeypatch.setenv(C.OPT_ENV, "-O0")
+    f = _fn()
+    assert C.compile_library(f, cache_dir=tmp_path, opt="-O2") == C.compile_library(f, cache_dir=tmp_path, opt="-O1")
+    assert C._flags("-O2", ("-O3", "-fPIC", "-shared")) == ["-O0", "-fPIC", "-shared"]
+    monkeypatch.delenv(C.OPT_ENV)
+    assert C._flags("-O2", None) == ["-O2", "-fPIC", "-shared"]
 
 
 @needs_gcc
