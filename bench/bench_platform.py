@@ -35,9 +35,13 @@ def main() -> dict:
     except Exception as exc:  # no compiler: report only the interpreted Function
         out["compiled_error"] = str(exc)
     out["numpy_fk_lm_us"] = _time(lambda *a: platform.forward_kinematics(a[0], a[1]), args, n=300)
+    print("platform control step (FK, J, (J^+)^T, v0, v_z), mean us per call:")
+    for k, v in out.items():
+        print(f"  {k}: {v:.1f}" if isinstance(v, float) else f"  {k}: {v}")
+    if "native_ctypes_us" in out:
+        print(f"  ratio casadi.Function / native: {out['casadi_function_us'] / out['native_ctypes_us']:.1f}x")
     return out
 
 
 if __name__ == "__main__":
-    for k, v in main().items():
-        print(f"{k}: {v:.1f}" if isinstance(v, float) else f"{k}: {v}")
+    main()
