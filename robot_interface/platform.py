@@ -399,17 +399,10 @@ def load_platform(path: str | os.PathLike | None = None) -> PlatformData:
 
     Raises ``DataFileError`` naming the file, the field, the value and the allowed range.
     """
-    import yaml
+    from anklerehab.io import read_yaml
 
     p = Path(path) if path is not None else DEFAULT_PLATFORM_FILE
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DataFileError(f"{p}: cannot read platform data file ({exc.strerror or exc})") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise DataFileError(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    doc = read_yaml(p, "platform data file")
     if not isinstance(doc, Mapping):
         raise DataFileError(f"{p}: expected a YAML mapping at the top level")
     if doc.get("schema") != SCHEMA:

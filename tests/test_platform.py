@@ -273,8 +273,9 @@ def test_missing_and_corrupt_files(tmp_path):
         load_platform(tmp_path / "nope.yaml")
     p = tmp_path / "bad.yaml"
     p.write_text("geometry: [unclosed\n")
-    with pytest.raises(DataFileError, match="not valid YAML"):
+    with pytest.raises(DataFileError, match="corrupt or truncated YAML") as info:
         load_platform(p)
+    assert str(p) in str(info.value)
 
 
 def test_native_compiled_control_step_matches_casadi(plat, tmp_path):
