@@ -29,6 +29,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -109,6 +110,8 @@ def compile_library(f: ca.Function, *, derivatives=False, opt: str = "-O1",
     lib = d / f"{f.name()}_{h.hexdigest()[:20]}.so"
     if lib.exists():
         return lib
+    # one-off and possibly minutes long for the model's large functions: tell the person waiting
+    print(f"anklerehab: compiling {f.name()} once (cached in {d})", file=sys.stderr, flush=True)
     source = generate_source(f, derivatives, codegen)
     d.mkdir(parents=True, exist_ok=True)
     fd, src = tempfile.mkstemp(suffix=".c", prefix=f".{f.name()}_", dir=d)
