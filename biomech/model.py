@@ -134,7 +134,8 @@ class AnkleModel:
     f_mass_matrix: ca.Function = field(default=None, repr=False)
     f_energy: ca.Function = field(default=None, repr=False)
     f_static_lce: ca.Function = field(default=None, repr=False)
-    f_rhs_passive: ca.Function = field(default=None, repr=False)  # (x=[q, qd, delta2], w_ext, p) -> (x_dot, f_lig, f_mus)
+    f_rhs_passive: ca.Function = field(default=None, repr=False)
+    f_wrench_map: ca.Function = field(default=None, repr=False)  # q -> G (2x6): Q_ext = G w, w = [F; M at x_E]  # (x=[q, qd, delta2], w_ext, p) -> (x_dot, f_lig, f_mus)
 
     # -- sizes and indices -------------------------------------------------------------
     @property
@@ -406,11 +407,8 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
     # Reaction moments (5.32)/(5.33) at rest, from the element forces as point loads (5.22)-(5.24).
     x_A = ca.DM(axes.point_ankle_G)
     x_S = axes.transform_point_talus(q, ca.DM(axes.point_subtalar_G))
-    moment_about_A = ca.DM.zeros(3)  # of all loads on talus + foot
-    moment_about_S = ca.DM.zeros(3)  # of all loads on the foot
-    moment_about_A = SX(moment_about_A)
-    moment_about_S = SX(moment_about_S)
-    force_on_foot = SX.zeros(3)
+    moment_about_A = SX.zeros(3)  # of all element loads on talus + foot
+    moment_about_S = SX.zeros(3)  # of all element loads on the foot
     for paths_group, pts_group, tensions in ((lig_paths, lig_points, t_lig_static), (mus_paths, mus_points, f_mus_static)):
         for k, (pth, pts) in enumerate(zip(paths_group, pts_group)):
             for i, (body, p_i) in enumerate(zip(pth.bodies, pts)):
@@ -427,7 +425,6 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
                 moment_about_A += ca.cross(p_i - x_A, force)
                 if body == "foot":
                     moment_about_S += ca.cross(p_i - x_S, force)
-                    force_on_foot += force
     F_ext, M_ext = w_star[0:3], w_star[3:6]
     gravity_force = m_f * g
     M_r_ankle = -(moment_about_A + M_ext + ca.cross(x_E - x_A, F_ext) + ca.cross(x_com - x_A, gravity_force))
@@ -444,6 +441,7 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
     f_moment_arms = ca.Function("moment_arms", [q, p], [-J_lig, -J_mus], ["q", "p"], ["R_lig", "R_mus"])
     f_foot_rotation = ca.Function("R_G_foot", [q], [R_G_foot], ["q"], ["R_G_foot"])
     f_interaction_point = ca.Function("x_E", [q], [x_E], ["q"], ["x_E"])
+    f_wrench_map = ca.Function("wrench_map", [q], [G_w], ["q"], ["G"])
     f_static_lce = ca.Function("static_lce", [q, p], [lce_static], ["q", "p"], ["l_ce"])
 
     # ---- dynamics (5.45)-(5.47) ---------------------------------------------------------------
@@ -510,7 +508,7 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
                                 ["x", "w_ext", "p"], ["x_dot", "f_lig", "f_mus"])
 
     return dict(
-        f_rhs_passive=f_rhs_passive,
+        f_rhs_passive=f_rhs_passive, f_wrench_map=f_wrench_map,
         f_lengths=f_lengths, f_moment_arms=f_moment_arms, f_static=f_static, f_foot_rotation=f_foot_rotation,
         f_interaction_point=f_interaction_point, f_rhs=f_rhs, f_element_forces=f_element_forces,
         f_stiffness=f_stiffness, f_mass_matrix=f_mass_matrix, f_energy=f_energy, f_static_lce=f_static_lce,

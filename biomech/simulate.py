@@ -41,9 +41,7 @@ def equilibrium_pose(model: AnkleModel, p=None, q_guess=(0.0, 0.0), moment_G=(0.
     p = model.p_nominal if p is None else p
     w = ca.DM([0.0, 0.0, 0.0, *moment_G])
     q_sym = ca.MX.sym("q", 2)
-    G_w = ca.jacobian(model.f_interaction_point(q_sym), q_sym).T
-    J_omega = model.axes.angular_velocity_jacobian(q_sym)
-    Q_ext = ca.mtimes(ca.horzcat(G_w, J_omega.T), w)
+    Q_ext = ca.mtimes(model.f_wrench_map(q_sym), w)
     residual = ca.Function("residual", [q_sym], [model.f_static(q_sym, p)[2] + Q_ext])
     jac = residual.jacobian()
     sol = scipy.optimize.root(

@@ -197,3 +197,12 @@ def test_bad_model_constants_file_is_refused(tmp_path, text, message):
     assert str(path) in str(info.value)
     with pytest.raises(DataFileError, match="cannot read model constants"):
         load_model_constants(tmp_path / "missing.yaml")
+
+
+def test_wrench_map_is_the_interaction_point_jacobian_and_the_axes(model):
+    """f_wrench_map = [J_E^T, J_omega^T], built here independently from x_E(q) and the joint axes."""
+    q_sym = ca.MX.sym("q", 2)
+    G = ca.Function("G", [q_sym], [ca.horzcat(ca.jacobian(model.f_interaction_point(q_sym), q_sym).T,
+                                                model.axes.angular_velocity_jacobian(q_sym).T)])
+    for q in random_poses(model, 4):
+        np.testing.assert_allclose(np.asarray(model.f_wrench_map(q)), np.asarray(G(q)), atol=1e-14)
