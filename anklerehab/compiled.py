@@ -32,8 +32,9 @@ import subprocess
 import sys
 import tempfile
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -58,8 +59,25 @@ def cache_directory(cache_dir: str | os.PathLike | None = None) -> Path:
     return Path(env) if env else Path.home() / ".cache" / "anklerehab"
 
 
+@dataclass(frozen=True)
+class CustomDerivatives:
+    """Hand-built derivative Functions to generate next to ``f`` instead of casadi's own, each named
+    as ``casadi.external`` looks it up (e.g. ``adj1_<name>`` with the signature of ``f.reverse(1)``).
+    ``build`` is only called when the library is not cached; ``key`` must change whenever what
+    ``build`` returns for the same ``f`` could change (e.g. a hash of the code that builds it)."""
+
+    key: str
+    build: Callable[[], Sequence[ca.Function]]
+
+
 def derivative_functions(f: ca.Function, derivatives=False) -> list[ca.Function]:
     """The functions generated next to ``f``, named as ``casadi.external`` looks them up."""
+    if isinstance(derivatives, CustomDerivatives):
+        functions = list(derivatives.build())
+        for d in functions:
+            if not isinstance(d, ca.Function) or not d.name().endswith("_" + f.name()):
+                raise ValueError(f"custom derivative {d!r}: need a casadi.Function named <kind>_{f.name()}")
+        return functions
     if derivatives not in DERIVATIVES:
         raise ValueError(f"derivatives = {derivatives!r}: allowed {DERIVATIVES}")
     if not derivatives:
@@ -102,9 +120,13 @@ def compile_library(f: ca.Function, *, derivatives=False, opt: str = "-O1",
     if cc is None:
         raise CompileError(f"{f.name()}: {compiler} not found on PATH; use the casadi.Function directly")
     fl = _flags(opt, flags)
-    derivative_functions(f, derivatives)  # validates the option before anything is cached
+    if isinstance(derivatives, CustomDerivatives):
+        derivative_key = "custom:" + derivatives.key
+    else:
+        derivative_functions(f, derivatives)  # validates the option before anything is cached
+        derivative_key = str(derivatives)
     h = hashlib.sha256(f.serialize().encode())
-    h.update("\0".join([str(derivatives), repr(sorted((codegen or {}).items())), compiler, *fl,
+    h.update("\0".join([derivative_key, repr(sorted((codegen or {}).items())), compiler, *fl,
                         ca.__version__]).encode())
     d = cache_directory(cache_dir)
     lib = d / f"{f.name()}_{h.hexdigest()[:20]}.so"

@@ -58,11 +58,24 @@ def bench_table63(model, repeats=3):
         return time.perf_counter() - t, sl
 
     t_slsqp, sl = _best(slsqp, repeats)
+
+    # the same SLSQP on our compiled cost: separates what compilation gives from what exact
+    # derivatives and Ipopt give
+    fc = lambda x: float(pr.f_cost(x, par))  # noqa: E731
+
+    def slsqp_compiled():
+        t = time.perf_counter()
+        s2 = minimize(fc, z0, method="SLSQP", bounds=list(zip(lbx, ubx)), constraints=cons,
+                      options={"maxiter": 300, "ftol": 1e-9})
+        return time.perf_counter() - t, s2
+
+    t_slsqp_c, sl_c = _best(slsqp_compiled, repeats)
     return {"first_build_s": first_build, "compiled_now": compiled_now, "compiled": pr.compiled, "build_s": build,
             "cold_s": t_cold, "warm_s": t_warm, "ours_iter": res.iterations, "warm_iter": res_w.iterations,
             "ours_cost": res.cost_final, "warm_cost": res_w.cost_final, "ours_status": res.status, "C0": res.cost_initial,
             "slsqp_s": t_slsqp, "slsqp_iter": int(sl.nit), "slsqp_cost": float(sl.fun),
-            "slsqp_success": bool(sl.success), "end_deg": np.degrees(res.end_rad).tolist()}
+            "slsqp_success": bool(sl.success), "slsqp_compiled_s": t_slsqp_c, "slsqp_compiled_iter": int(sl_c.nit),
+            "slsqp_compiled_cost": float(sl_c.fun), "end_deg": np.degrees(res.end_rad).tolist()}
 
 
 def bench_collocation(model, N=100):
@@ -93,9 +106,13 @@ def main() -> None:
     print(f"  ours  warm re-solve (same object)         : {r['warm_s']:.3f} s, {r['warm_iter']} it, Cf = {r['warm_cost']:.6g}")
     print(f"  SLSQP (finite differences, plain casadi)  : {r['slsqp_s']:.3f} s, {r['slsqp_iter']} it, "
           f"Cf = {r['slsqp_cost']:.6g} (success {r['slsqp_success']})")
+    print(f"  SLSQP (finite differences, our compiled cost): {r['slsqp_compiled_s']:.3f} s, {r['slsqp_compiled_iter']} it, "
+          f"Cf = {r['slsqp_compiled_cost']:.6g}")
     print(f"  same optimum: |Cf_ours - Cf_slsqp| / Cf = {abs(r['ours_cost'] - r['slsqp_cost']) / r['slsqp_cost']:.1e}")
     print(f"  speed-up SLSQP/ours: cold {r['slsqp_s'] / r['cold_s']:.1f}x, warm {r['slsqp_s'] / r['warm_s']:.1f}x   "
-          f"(target: cold < 0.5 s, >= 20x)", flush=True)
+          f"(target: cold < 0.5 s, >= 20x)")
+    print(f"  of which exact derivatives + Ipopt alone (both on the compiled cost): "
+          f"{r['slsqp_compiled_s'] / r['cold_s']:.1f}x", flush=True)
     c = bench_collocation(model)
     print("Collocation N = 100, trapezoidal, full model")
     print(f"  build {c['build_s']:.2f} s; cold {c['cold_s']:.2f} s ({c['cold_iter']} it, {c['cold_status']}); "

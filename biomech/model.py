@@ -136,6 +136,7 @@ class AnkleModel:
     f_static_lce: ca.Function = field(default=None, repr=False)
     f_rhs_passive: ca.Function = field(default=None, repr=False)
     f_wrench_map: ca.Function = field(default=None, repr=False)  # q -> G (2x6): Q_ext = G w, w = [F; M at x_E]  # (x=[q, qd, delta2], w_ext, p) -> (x_dot, f_lig, f_mus)
+    f_static_given_f_mus: ca.Function = field(default=None, repr=False)  # (q, p, f_mus) -> f_static's outputs
 
     # -- sizes and indices -------------------------------------------------------------
     @property
@@ -149,6 +150,10 @@ class AnkleModel:
     @property
     def n_states(self) -> int:
         return 4 + self.n_lig + self.n_mus
+
+    def muscle_parameters(self, p):
+        """(F_max, l_ts, l_opt, pennation) of each muscle: views of the parameter vector p (any type)."""
+        return [tuple(v[i] for i in range(4)) for v in _split_params(p, self.n_lig, self.n_mus)[1]]
 
     def param_index(self, name: str) -> int:
         try:
@@ -390,14 +395,18 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
         l0, A, B = lig_p[k][0], lig_p[k][1], lig_p[k][2]
         eps = (L_lig[k] - l0) / l0
         t_lig_static.append(ligament.steady_state_tension(eps, A, B, float(lam1[k]), F_cap, mode=constants.steady_state))
-    f_mus_static, lce_static = [], []
+    f_mus_passive, lce_static = [], []
     for m in range(n_mus):
         F_max, l_ts, l_opt, penn = (mus_p[m][i] for i in range(4))
-        f_mus_static.append(muscle.static_passive_force(L_mus[m], F_max, l_opt, l_ts, penn))
+        f_mus_passive.append(muscle.static_passive_force(L_mus[m], F_max, l_opt, l_ts, penn))
         lce_static.append(muscle.static_passive_fiber_length(L_mus[m], F_max, l_opt, l_ts, penn))
     t_lig_static = ca.vertcat(*t_lig_static) if n_lig else SX(0, 1)
-    f_mus_static = ca.vertcat(*f_mus_static) if n_mus else SX(0, 1)
+    f_mus_passive = ca.vertcat(*f_mus_passive) if n_mus else SX(0, 1)
     lce_static = ca.vertcat(*lce_static) if n_mus else SX(0, 1)
+    # The statics below are written for given muscle forces (f_static_given_f_mus); f_static is them
+    # at the static passive forces. Callers can then differentiate through the muscle equilibrium by
+    # the implicit function theorem instead of through the unrolled Newton solve (optimize/).
+    f_mus_static = SX.sym("f_mus", n_mus)
 
     Q_elements_static = -(ca.mtimes(J_lig.T, t_lig_static) + ca.mtimes(J_mus.T, f_mus_static))
     Q_int = Q_elements_static + Q_gravity
@@ -430,12 +439,14 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
     M_r_ankle = -(moment_about_A + M_ext + ca.cross(x_E - x_A, F_ext) + ca.cross(x_com - x_A, gravity_force))
     M_r_subtalar = -(moment_about_S + M_ext + ca.cross(x_E - x_S, F_ext) + ca.cross(x_com - x_S, gravity_force))
 
-    f_static = ca.Function(
-        "ankle_static", [q, p], [t_lig_static, f_mus_static, Q_int, w_star, M_r_ankle, M_r_subtalar],
-        ["q", "p"], ["t_lig", "f_mus", "Q_int", "w_star", "M_r_ankle", "M_r_subtalar"],
-    )
+    static_names = ["t_lig", "f_mus", "Q_int", "w_star", "M_r_ankle", "M_r_subtalar"]
+    f_static_given_f_mus = ca.Function(
+        "ankle_static_given_f_mus", [q, p, f_mus_static],
+        [t_lig_static, f_mus_static, Q_int, w_star, M_r_ankle, M_r_subtalar], ["q", "p", "f_mus_in"], static_names)
+    static_out = f_static_given_f_mus(q, p, f_mus_passive)  # SX call: inlined
+    f_static = ca.Function("ankle_static", [q, p], static_out, ["q", "p"], static_names)
     # Stiffness (9.1): derivative of the resistive moment -Q_int (what holds the pose) w.r.t. q.
-    K = ca.jacobian(-Q_int, q)
+    K = ca.jacobian(-static_out[2], q)
     f_stiffness = ca.Function("ankle_stiffness", [q, p], [K], ["q", "p"], ["K"])
     f_lengths = ca.Function("element_lengths", [q, p], [L_lig, L_mus], ["q", "p"], ["L_lig", "L_mus"])
     f_moment_arms = ca.Function("moment_arms", [q, p], [-J_lig, -J_mus], ["q", "p"], ["R_lig", "R_mus"])
@@ -502,9 +513,9 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
     # few ms) are far faster than an exercise (s), so each passive MTU carries its static force; the
     # state is [q, qdot, delta2]. Same expressions as above, with f_mus = the static passive force.
     x_passive = ca.vertcat(q, qd, delta2)
-    Q_passive = -(ca.mtimes(J_lig.T, f_lig) + ca.mtimes(J_mus.T, f_mus_static)) + Q_gravity + ca.mtimes(G_w, w_ext)
+    Q_passive = -(ca.mtimes(J_lig.T, f_lig) + ca.mtimes(J_mus.T, f_mus_passive)) + Q_gravity + ca.mtimes(G_w, w_ext)
     x_dot_passive = ca.vertcat(qd, ca.solve(M, Q_passive - bias), delta2_dot)
-    f_rhs_passive = ca.Function("ankle_rhs_passive", [x_passive, w_ext, p], [x_dot_passive, f_lig, f_mus_static],
+    f_rhs_passive = ca.Function("ankle_rhs_passive", [x_passive, w_ext, p], [x_dot_passive, f_lig, f_mus_passive],
                                 ["x", "w_ext", "p"], ["x_dot", "f_lig", "f_mus"])
 
     return dict(
@@ -512,6 +523,7 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
         f_lengths=f_lengths, f_moment_arms=f_moment_arms, f_static=f_static, f_foot_rotation=f_foot_rotation,
         f_interaction_point=f_interaction_point, f_rhs=f_rhs, f_element_forces=f_element_forces,
         f_stiffness=f_stiffness, f_mass_matrix=f_mass_matrix, f_energy=f_energy, f_static_lce=f_static_lce,
+        f_static_given_f_mus=f_static_given_f_mus,
     )
 
 

@@ -16,6 +16,8 @@ parameter vector, which are NLP parameters.
 """
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
 import time
 from dataclasses import dataclass, field
@@ -26,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from anklerehab.errors import AnkleRehabError, ModelRangeError
+from biomech import muscle
 from optimize import spline
 
 MU_ANKLE, MU_SUBTALAR = "mu_A", "mu_S"
@@ -68,10 +71,14 @@ class SplineSettings:
     # "limited-memory": exact gradients with a quasi-Newton Hessian; with the full model it is ~7x
     # faster than "exact" (the exact Hessian of the statics costs ~40 gradients) for the same optimum
     hessian: str = "limited-memory"
+    # quasi-Newton memory: Ipopt's default 6 takes ~66 iterations on Table 6.3, 20 takes ~31 (same optimum)
+    lbfgs_history: int = 20
 
     def __post_init__(self):
         if not isinstance(self.n_segments, int) or self.n_segments < 2:
             raise AnkleRehabError(f"segments = {self.n_segments!r}: need an integer >= 2 (the thesis uses 4)")
+        if not isinstance(self.lbfgs_history, int) or self.lbfgs_history < 1:
+            raise AnkleRehabError(f"lbfgs_history = {self.lbfgs_history!r}: need an integer >= 1")
         if self.hessian not in ("exact", "limited-memory"):
             raise AnkleRehabError(f"hessian = {self.hessian!r}: allowed 'exact', 'limited-memory'")
         if self.quadrature not in ("gauss", "uniform_length"):
@@ -168,6 +175,62 @@ def integrand_function(model) -> ca.Function:
     return ca.Function("path_cost_integrand", [q, w, p], [ca.dot(w, terms)], ["q", "w", "p"], ["c"])
 
 
+def integrand_reverse_ift(model, f_point: ca.Function) -> ca.Function:
+    """The reverse derivative of ``integrand_function(model)``, named and shaped as
+    ``f_point.reverse(1)`` (``adj1_path_cost_integrand``), with the muscles' static equilibrium
+    differentiated by the implicit function theorem.
+
+    The integrand is c = E(q, w, p, F(x*)) with F the passive MTU forces at the normalised fibre
+    lengths x* that solve r(q, p, x) = 0 (``muscle.equilibrium_residual`` at activation 0,
+    l_ce_dot = 0). Then dc/d(q, p) = dE/d(q, p) + mu^T dr/d(q, p) with mu = -(dE/dx) / (dr/dx)
+    (dr/dx is diagonal: each residual has its own x). x* comes from the model's own solver
+    (``f_static_lce``); only its derivative is taken differently: reverse mode through the
+    unrolled safeguarded Newton iterations sweeps all of them (the gradient cost ~7 integrands),
+    this sweep sees one residual per muscle. Same numbers to rounding (a test compares both)."""
+    reference = f_point.reverse(1)
+    args = reference.sx_in()
+    q, w, p, adj_c = args[0], args[1], args[2], args[4]
+    mus = model.muscle_parameters(p)
+    x = ca.SX.sym("x_norm", model.n_mus)
+    _, L_mus = model.f_lengths(q, p)
+    forces, residuals, taut = [], [], []
+    for m, (F_max, l_ts, l_opt, pen) in enumerate(mus):
+        l_ce = x[m] * l_opt
+        is_taut = L_mus[m] > l_ts + l_opt * ca.cos(pen)  # slack: force 0, as in the solver
+        taut.append(is_taut)
+        forces.append(ca.if_else(is_taut, muscle.tendon_force(L_mus[m], l_ce, F_max, l_ts, pen), 0.0))
+        residuals.append(muscle.equilibrium_residual(L_mus[m], l_ce, 0.0, 0.0, F_max, l_opt, l_ts, pen) / F_max)
+    F, r, taut = ca.vertcat(*forces), ca.vertcat(*residuals), ca.vertcat(*taut)
+    t_lig, f_mus, _, _, M_a, M_s = model.f_static_given_f_mus(q, p, F)
+    terms = ca.vertcat(t_lig**2, f_mus**2, ca.sumsqr(M_a), ca.sumsqr(M_s))
+    qpx = ca.vertcat(q, p, x)
+    gE = ca.gradient(ca.dot(w, terms), qpx)
+    Jr = ca.jacobian(r, qpx)
+    n_qp = q.numel() + p.numel()
+    dr_dx = ca.diag(Jr[:, n_qp:])
+    # slack muscles: dE/dx = 0 exactly and dr/dx may vanish; their multiplier is 0
+    mu = ca.if_else(taut, -gE[n_qp:] / ca.fmin(dr_dx, -1e-300), 0.0)
+    g_qp = gE[:n_qp] + ca.mtimes(Jr[:, :n_qp].T, mu)
+    x_star = model.f_static_lce(q, p) / ca.vertcat(*[l_opt for (_, _, l_opt, _) in mus])
+    g_qp, terms = ca.substitute([g_qp, terms], [x], [x_star])
+    outs = [adj_c * g_qp[: q.numel()], adj_c * terms, adj_c * g_qp[q.numel():]]
+    outs = [ca.project(o, reference.sparsity_out(i)) for i, o in enumerate(outs)]
+    return ca.Function(reference.name(), args, outs, reference.name_in(), reference.name_out(), {"cse": True})
+
+
+def _ift_reverse(model, f_point):
+    """The derivative option for compiling the integrand: the IFT reverse when the model has
+    muscles and exposes its statics for given muscle forces, else casadi's own reverse."""
+    from anklerehab.compiled import CustomDerivatives
+
+    if not len(model.muscle_names) or getattr(model, "f_static_given_f_mus", None) is None:
+        return "reverse"
+
+    # the key: the code that builds the derivative (f_point's own serialization covers the model)
+    code = inspect.getsource(integrand_reverse_ift).encode()
+    return CustomDerivatives(hashlib.sha256(code).hexdigest()[:16], lambda: [integrand_reverse_ift(model, f_point)])
+
+
 def path_cost(model, P, w, p, s, f_point=None):
     """(C, quadrature points n x 2, instantaneous cost 1 x n, quadrature weights) of (6.22)."""
     if s.quadrature == "uniform_length":
@@ -212,9 +275,10 @@ class SplinePathProblem:
         if compiled and s.hessian == "limited-memory":
             from anklerehab.compiled import compiled_function
 
-            # avoid_stack: ~2e5 stack locals otherwise make gcc need many GB; "reverse" gives the
-            # exact gradient, all a quasi-Newton Ipopt needs
-            f_c = compiled_function(self.f_point, derivatives="reverse", opt="-O1",
+            # avoid_stack: ~2e5 stack locals otherwise make gcc need many GB; the reverse derivative
+            # (through the muscle equilibrium by the IFT) is the exact gradient, all a quasi-Newton
+            # Ipopt needs
+            f_c = compiled_function(self.f_point, derivatives=_ift_reverse(model, self.f_point), opt="-O1",
                                     codegen={"avoid_stack": True}, cache_dir=cache_dir)
             self.compiled = f_c is not self.f_point
             self.f_point = f_c
@@ -254,6 +318,7 @@ class SplinePathProblem:
         ipopt = {"print_level": 0, "sb": "yes", "tol": s.ipopt_tol, "max_iter": s.max_iter}
         if s.hessian == "limited-memory":
             ipopt["hessian_approximation"] = "limited-memory"
+            ipopt["limited_memory_max_history"] = s.lbfgs_history
         opts = {"expand": expand, "print_time": False, "ipopt": ipopt}
         self.solver = ca.nlpsol("spline_path", "ipopt", {"x": z, "p": par, "f": cost, "g": g}, opts)
 

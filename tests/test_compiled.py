@@ -179,3 +179,36 @@ def test_spline_problem_compiled_gives_the_same_optimum(tmp_path):
     assert a.success and b.success and a.iterations == b.iterations
     assert b.cost_final == pytest.approx(a.cost_final, rel=1e-12)
     np.testing.assert_allclose(b.keypoints, a.keypoints, rtol=0, atol=1e-10)
+
+
+@needs_gcc
+def test_custom_derivatives_are_used_and_built_only_when_not_cached(tmp_path):
+    f = _fn()
+    calls = []
+    # a hand-built reverse with the signature of f.reverse(1): here casadi's own, scaled by 2, so
+    # the test can tell which one the external uses
+    ref = f.reverse(1)
+    args = ref.sx_in()
+    scaled = ca.Function(ref.name(), args, [2 * o for o in ref.call(args)], ref.name_in(), ref.name_out())
+
+    def build():
+        calls.append(1)
+        return [scaled]
+
+    custom = C.CustomDerivatives("scaled-v1", build)
+    e = C.compiled_function(f, derivatives=custom, cache_dir=tmp_path)
+    e2 = C.compiled_function(f, derivatives=custom, cache_dir=tmp_path)
+    assert len(calls) == 1  # second call: library from the cache, nothing rebuilt
+    seeds = (np.ones((2, 1)), 1.0)
+    for a, b in zip(e2.reverse(1)(X0, P0, 0, 0, *seeds), ref(X0, P0, 0, 0, *seeds)):
+        np.testing.assert_allclose(np.asarray(a), 2 * np.asarray(b), rtol=1e-14, atol=1e-14)
+    # another key is another library
+    C.compiled_function(f, derivatives=C.CustomDerivatives("scaled-v2", build), cache_dir=tmp_path)
+    assert len(calls) == 2
+
+
+def test_custom_derivative_with_a_wrong_name_is_refused():
+    f = _fn()
+    bad = ca.Function("adj1_other", [ca.SX.sym("x")], [ca.SX.sym("x") * 0])
+    with pytest.raises(ValueError, match="custom derivative"):
+        C.derivative_functions(f, C.CustomDerivatives("k", lambda: [bad]))

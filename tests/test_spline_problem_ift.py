@@ -1,0 +1,51 @@
+"""The integrand's hand-built reverse derivative (muscle equilibrium by the implicit function
+theorem) against casadi's reverse mode through the unrolled Newton solve, on the full model."""
+import casadi as ca
+import numpy as np
+import pytest
+
+from biomech.model import build_default_model
+from optimize import spline_problem as SP
+
+
+@pytest.fixture(scope="module")
+def model():
+    return build_default_model()
+
+
+@pytest.fixture(scope="module")
+def functions(model):
+    f = SP.integrand_function(model)
+    return f, f.reverse(1), SP.integrand_reverse_ift(model, f)
+
+
+def test_signature_is_that_of_casadi_reverse(functions):
+    f, ref, ift = functions
+    assert ift.name() == ref.name() == "adj1_" + f.name()
+    assert ift.name_in() == ref.name_in() and ift.name_out() == ref.name_out()
+    for i in range(ref.n_in()):
+        assert ift.sparsity_in(i) == ref.sparsity_in(i)
+    for i in range(ref.n_out()):
+        assert ift.sparsity_out(i) == ref.sparsity_out(i)
+
+
+def test_ift_gradient_equals_reverse_mode_through_the_solver(model, functions):
+    _, ref, ift = functions
+    rng = np.random.default_rng(7)
+    w = rng.uniform(0.1, 1.0, ref.size1_in(1))
+    lo, hi = model.q_lower, model.q_upper
+    for k in range(12):
+        q = lo + (hi - lo) * rng.uniform(0.05, 0.95, 2)
+        # nominal parameters, then perturbed ones (rest lengths, muscle data, attachment points)
+        p = model.p_nominal if k < 6 else model.p_nominal * (1 + 0.05 * rng.standard_normal(model.p_nominal.size))
+        seed = rng.uniform(0.5, 2.0)
+        for a, b in zip(ift(q, w, p, 0, seed), ref(q, w, p, 0, seed)):
+            a, b = np.asarray(a).ravel(), np.asarray(b).ravel()
+            assert np.all(np.isfinite(a))
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * max(1.0, np.max(np.abs(b))))
+
+
+def test_some_muscles_are_taut_so_the_test_means_something(model):
+    # at end range several passive MTUs carry force: the IFT branch is exercised above
+    f_mus = np.asarray(model.f_static(np.radians([-35.0, -25.0]), model.p_nominal)[1]).ravel()
+    assert np.count_nonzero(f_mus > 1.0) >= 2
