@@ -275,10 +275,11 @@ class SplinePathProblem:
         if compiled and s.hessian == "limited-memory":
             from anklerehab.compiled import compiled_function
 
-            # avoid_stack: ~2e5 stack locals otherwise make gcc need many GB; the reverse derivative
+            # -O2: ~25 % faster than -O1 here (a one-off ~2 min compile); avoid_stack: ~2e5 stack
+            # locals otherwise make gcc need many GB; the reverse derivative
             # (through the muscle equilibrium by the IFT) is the exact gradient, all a quasi-Newton
             # Ipopt needs
-            f_c = compiled_function(self.f_point, derivatives=_ift_reverse(model, self.f_point), opt="-O1",
+            f_c = compiled_function(self.f_point, derivatives=_ift_reverse(model, self.f_point), opt="-O2",
                                     codegen={"avoid_stack": True}, cache_dir=cache_dir)
             self.compiled = f_c is not self.f_point
             self.f_point = f_c
