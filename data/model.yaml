@@ -48,7 +48,8 @@ ligament_rest_length:
     L_max = its longest length over the natural range, the region inside the ellipse arcs through the four
     single-joint limits: ankle DF 25 / PF 41 deg (thesis Table 3.1 means 24.7 / 40.9 deg, Siegler et al.);
     subtalar eversion 10 / inversion 20 deg (the classic 2:1 inversion:eversion subtalar range, AAOS joint
-    motion values as in Norkin & White, Measurement of Joint Motion). end_range_strain 0.10: assumed,
+    motion values as in Norkin & White, Measurement of Joint Motion; the thesis's Table 3.1 inversion/eversion
+    means, 16.3/15.9 deg, are whole-complex foot rotations and give no subtalar split). end_range_strain 0.10: assumed,
     of the order of the end-of-range ligament strains of in-vivo/cadaver studies (ATFL ~28 % elongation from
     neutral to full PF, de Asla et al. 2009, i.e. well into the toe region at the range end).
     rule 'neutral_prestrain' uses each ligament's 'prestrain' from attachments.yaml instead; a ligament's

@@ -47,9 +47,12 @@ def test_final_orientation_within_the_natural_range(finals, case):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "known disagreement with thesis 6.1.2: with all six plantarflexors fully active the foot passes the "
-    "natural plantarflexion range (~57 deg): the model has no bony stop, the OpenSim active force-length "
-    "curve keeps a tail below 0.4 l_opt, and the assumed ligament stiffness (A, B not from Funk et al.) "
-    "does not stop 100+ N m of muscle moment before ~55 deg"))
+    "known disagreement with thesis 6.1.2: with all six plantarflexors fully active the foot ends near 57 deg "
+    "plantarflexion. At 45.75 deg the isometric full-activation moment of the case-A muscles is ~33 N m, ~18 N m "
+    "of it from SOL/GAS/FLEXDIG fibres shorter than 0.4 l_opt (SOL ~0.13 l_opt), where the gait2392 active "
+    "force-length curve of the spec keeps ~10 % of F_max (sarcomeres give none there); the passive restraint "
+    "at 45.75 deg is ~9 N m, already above the in-vivo passive moment of Riener & Edrich 1999 (~4 N m), so "
+    "stiffer ligaments would contradict Fig 6.1/6.2. A real foot is stopped there by bony contact, which the "
+    "model, like the thesis's, does not have"))
 def test_plantarflexor_case_within_the_natural_range(finals):
     assert finals[1]["A"][0] <= TABLE_3_1_MAX_DEG["plantarflexion"]

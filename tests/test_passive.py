@@ -1,8 +1,12 @@
 """Thesis Sec. 6.1.1 / Fig 6.1 passive moment-angle features and the Fig 6.8/6.9 holding-wrench
 pattern on the default model, gravity off (spec ch5_ch6 sections 6.1, 6.4).
 
-Angles are the foot's XYZ Euler angles (X flexion, Y inversion) measured from the rest pose (the
-passive equilibrium at zero moment), as the ramp of ``biomech.simulate.passive_ramp``.
+Angles are the foot's XYZ Euler angles (X flexion, Y inversion), i.e. measured from the neutral
+orientation, as the ramp of ``biomech.simulate.passive_ramp``; ``excursion`` is the change from the rest
+pose (the passive equilibrium at zero moment), ``reach`` the angle from neutral. The thesis states the
+range features relative to the neutral orientation ("small moments ... around the neutral foot
+orientation ... increased more rapidly as the foot moved further away from its neutral position"), as
+do its Table 3.1 ranges of motion and the Riener & Edrich 1999 curve it compares with (Fig 6.2).
 """
 import numpy as np
 import pytest
@@ -32,6 +36,11 @@ def excursion(r, M):
     return np.sign(M) * (angle(r, M) - angle(r, 0.0))
 
 
+def reach(r, M):
+    """Angle from the neutral orientation reached at moment M, positive in the sense of M."""
+    return np.sign(M) * angle(r, M)
+
+
 def stiffness(r, M, h=1.0):
     return 2 * h / (angle(r, M + h) - angle(r, M - h))   # N m / deg
 
@@ -39,14 +48,24 @@ def stiffness(r, M, h=1.0):
 def test_dorsiflexion_stiffer_with_smaller_range(ramps):
     r = ramps["flexion"]
     assert excursion(r, -10) < excursion(r, 10)
+    assert reach(r, -10) < reach(r, 10)
     assert stiffness(r, -5) > stiffness(r, 5)
 
 
+@pytest.mark.parametrize("M", [5.0, 10.0])
+def test_inversion_range_larger_than_eversion(ramps, M):
+    r = ramps["inversion"]
+    assert reach(r, M) > reach(r, -M)
+
+
 @pytest.mark.xfail(strict=True, reason=(
-    "known disagreement with thesis 6.1.1: eversion (no bony talocalcaneal contact in the model; the "
-    "superficial deltoid on this mesh/axis acts mainly as a plantarflexion restraint, so it is slack in "
-    "eversion) goes further than inversion; see the ligament-placement report"))
-def test_inversion_range_larger_than_eversion(ramps):
+    "not a thesis statement but a known weakness: from the relaxed rest pose (about 6 deg inverted, held "
+    "there by the passive tibialis posterior) eversion goes further than inversion (20 vs 12 deg at 10 N m). "
+    "The eversion end has one taut restraint (TaNL) where the inversion end has three (CFL, LTaCL, ATCL): "
+    "the superficial deltoid lengthens more in plantarflexion than in eversion on these meshes (TiCL nearly "
+    "parallel to the subtalar axis, 7 mm eversion arm), so the range-end rest-length rule makes it taut in "
+    "plantarflexion; and the model, like the thesis's, has no bony talocalcaneal contact"))
+def test_inversion_excursion_from_rest_larger_than_eversion(ramps):
     r = ramps["inversion"]
     assert excursion(r, 10) > excursion(r, -10)
 
