@@ -153,6 +153,10 @@ class PlantLog:
         return out
 
 
+# column order of the simulate() log table (_LogBuffers); actuator_length ... muscle_force is the
+# native record row (_row_function)
+LOG_COLUMNS = ("time", "actuator_length", "actuator_velocity", "load_cell_force", "ee_euler_xyz", "foot_euler_xyz",
+               "foot_q", "ligament_tension", "muscle_force", "interaction_wrench", "force_command")
 MEASUREMENT_KEYS = ("time", "actuator_length", "actuator_velocity", "load_cell_force", "ee_euler_xyz",
                     "foot_euler_xyz", "foot_q", "interaction_wrench")
 
@@ -250,9 +254,8 @@ class CoupledPlant:
           Newton residual (x, xd: [EE (6), rods (4), talus (6), foot (6)] node coordinates), and the
           element states the step would commit at this iterate (see _committer);
         - jacobian(x, xd, F_act, z, h, a, b) -> -(a df/dx + b df/dxd) (22 x 22), Exudyn's sign;
-        - commit(x, xd, z, h) -> z_new: the element-state update of every step;
-        - record(x, xd, z, h) -> z_new, T (tensions at z_new), l, l_dot, F_cell, EE / foot Euler angles,
-          foot q: one call per control instant (commit + measurements + log row)."""
+        - commit(x, xd, z, h) -> z_new: the element-state update of every step.
+        The log row of a control instant is _row_function's (one more native call)."""
         jf = self.foot.joint_forces
         if getattr(self, "_fast_owner", None) is jf:
             return self._fast
@@ -263,16 +266,35 @@ class CoupledPlant:
         f = ca.vertcat(self.f_coupling(x[:10], xd[:10], F), f_nodes[0])
         J = -(a * ca.jacobian(f, x) + b * ca.jacobian(f, xd))
         z_new = f_nodes[1]
-        T_new = jf.f_nodes(x[10:], xd[10:], z_new, 0.0)[2]
-        meas = self.f_measure(x[:10], xd[:10], x[16:22])
-        fns = {"residual": ca.Function("plant_residual", [x, xd, F, z, h], [ca.densify(f), ca.densify(z_new)]),
-               "jacobian": ca.Function("plant_residual_jac", [x, xd, F, z, h, a, b], [ca.densify(J)]),
-               "commit": ca.Function("plant_commit", [x, xd, z, h], [ca.densify(z_new)]),
-               "record": ca.Function("plant_record", [x, xd, z, h],
-                                     [ca.densify(v) for v in (z_new, T_new, *meas)])}
+        # cse: common subexpressions shared once (the same operations in the same order: same numbers)
+        opts = {"cse": True}
+        fns = {"residual": ca.Function("plant_residual", [x, xd, F, z, h], [ca.densify(f), ca.densify(z_new)], opts),
+               "jacobian": ca.Function("plant_residual_jac", [x, xd, F, z, h, a, b], [ca.densify(J)], opts),
+               "commit": ca.Function("plant_commit", [x, xd, z, h], [ca.densify(z_new)], opts)}
         self._fast = {k: _NativeCall(fn, compile_native(fn, self.config.cache_dir)) for k, fn in fns.items()}
         self._fast_owner = jf
         return self._fast
+
+    def _row_function(self):
+        """record_row(Q, Qd, z) -> row, margin (native, built once per plant and ODE2 layout): one log
+        row (``_LogBuffers`` column order from actuator_length to muscle_force) straight from Exudyn's
+        ODE2 vectors (the selection of the plant's coordinates is inside), with the tensions at the
+        committed states z (h = 0, as record), and the stroke margin min(s - s_min, s_max - s) (m)."""
+        jf, idx = self.foot.joint_forces, tuple(int(i) for i in self._ode2_index)
+        key = (jf, idx, self.mbs.systemData.GetODE2Coordinates().size)
+        if getattr(self, "_row_key", None) == key:
+            return self._row
+        Q, Qd = ca.SX.sym("Q", key[2]), ca.SX.sym("Qd", key[2])
+        z = ca.SX.sym("z", jf.f_nodes.nnz_in(2))
+        x, xd = Q[list(idx)], Qd[list(idx)]
+        T = jf.f_nodes(x[10:], xd[10:], jf.f_nodes(x[10:], xd[10:], z, 0.0)[1], 0.0)[2]
+        _, _, F_cell, ee_euler, foot_euler, foot_q = self.f_measure(x[:10], xd[:10], x[16:22])
+        s_rod = x[6:10] + ca.DM(self._rod_ref())
+        margin = ca.mmin(ca.vertcat(s_rod - ca.DM(self.length_min), ca.DM(self.length_max) - s_rod))
+        row = ca.vertcat(s_rod, xd[6:10], F_cell, ee_euler, foot_euler, foot_q, T)
+        fn = ca.Function("plant_record_row", [Q, Qd, z], [ca.densify(row), ca.densify(margin)], {"cse": True})
+        self._row, self._row_key = _NativeCall(fn, compile_native(fn, self.config.cache_dir)), key
+        return self._row
 
     def _residual_callbacks(self, nq):
         """force and Jacobian user functions of the coupling GenericODE2 (plus the foot's joint forces on
@@ -303,11 +325,22 @@ class CoupledPlant:
         # update them in place); h = t - t_n as in ExudynFoot.compiled_callbacks.
         last = self._last_residual = [None, None]  # (t, t_n) of the latest residual call
 
+        if res.native:  # the ctypes call itself, no wrapper frames: this runs ~4 times per step
+            raw, raw_args = res._f, res._call.raw_args
+        else:
+            raw_args = ()
+
+            def raw():
+                res()
+                return 0
+
         def force_uf(mbs_, t, itemNumber, q, q_t):
             r_x[:], r_xd[:], r_z[:] = q, q_t, foot._z
-            r_h[0] = 0.0 if foot._static_mode else t - foot._t_n
-            res()
-            last[0], last[1] = t, foot._t_n
+            t_n = foot._t_n
+            r_h[0] = 0.0 if foot._static_mode else t - t_n
+            if raw(*raw_args):
+                raise SolverError("plant_residual: native evaluation failed")
+            last[0], last[1] = t, t_n
             return r_out
 
         def jac_uf(mbs_, t, itemNumber, q, q_t, fODE2, fODE2_t):
@@ -570,9 +603,9 @@ class CoupledPlant:
 
         def control_instant(t) -> bool:
             i = buf.rows
-            meas = record(t)
-            s_rod = buf.actuator_length[i]
-            if not (s_rod >= lmin).all() or not (s_rod <= lmax).all():  # also NaN
+            meas, stroke_ok = record(t)
+            if not stroke_ok:  # also NaN
+                s_rod = buf.actuator_length[i]
                 j = int(np.flatnonzero(~((s_rod >= lmin) & (s_rod <= lmax)))[0])
                 self._safe_stop("stroke limit", f"actuator {j + 1} length {s_rod[j]:.4f} m is past its stroke limits "
                                                 f"[{lmin[j]:.4f}, {lmax[j]:.4f}] m")
@@ -665,22 +698,28 @@ class CoupledPlant:
         return commit
 
     def _recorder(self, buf):
-        """record(t) -> measurement dict: commit the element states to t and write the measurements and
-        tensions into the next row of ``buf`` (the dict's arrays are views of that row)."""
+        """record(t) -> (measurement dict, stroke ok): commit the element states to t and write the
+        measurements and tensions into the next row of ``buf`` (the dict's arrays are views of that
+        row); stroke ok is False when a rod is past its limits (or NaN)."""
         foot, n_lig = self.foot, self.model.n_lig
         out, get_obj = self.exu.OutputVariableType, self.mbs.GetObjectOutput
-        strap = self.strap
-        rod_ref = self._rod_ref()
+        strap, table, cols = self.strap, buf.table, buf.columns
+        F_wrench, M_wrench = (slice(cols["interaction_wrench"].start + k, cols["interaction_wrench"].start + k + 3)
+                              for k in (0, 3))
+        views = [(key, cols[key]) for key in MEASUREMENT_KEYS if key != "time"]
+        lmin, lmax = self.length_min, self.length_max
 
         def finish(i, t):
-            buf.time[i] = t
-            buf.interaction_wrench[i, :3] = get_obj(strap, out.ForceLocal)
-            buf.interaction_wrench[i, 3:] = get_obj(strap, out.TorqueLocal)
+            r = table[i]
+            r[0] = t
+            r[F_wrench] = get_obj(strap, out.ForceLocal)
+            r[M_wrench] = get_obj(strap, out.TorqueLocal)
             buf.rows = i + 1
-            return {"time": t, "actuator_length": buf.actuator_length[i], "actuator_velocity": buf.actuator_velocity[i],
-                    "load_cell_force": buf.load_cell_force[i], "ee_euler_xyz": buf.ee_euler_xyz[i],
-                    "foot_euler_xyz": buf.foot_euler_xyz[i], "foot_q": buf.foot_q[i],
-                    "interaction_wrench": buf.interaction_wrench[i], "stopped": self.stopped}
+            meas = {"time": t}
+            for key, c in views:
+                meas[key] = r[c]
+            meas["stopped"] = self.stopped
+            return meas
 
         if foot.force_path != "compiled":
             def record_generic(t):
@@ -692,29 +731,25 @@ class CoupledPlant:
                     getattr(buf, key)[i] = m[key]
                 T = self.element_forces()
                 buf.ligament_tension[i], buf.muscle_force[i] = T[:n_lig], T[n_lig:]
-                return finish(i, t)
+                s_rod = m["actuator_length"]
+                return finish(i, t), bool((s_rod >= lmin).all() and (s_rod <= lmax).all())
 
             return record_generic
 
-        rec = self._fast_functions()["record"]
-        x, xd, z, hh = rec.ins
-        z_new, T, l, l_dot, F_cell, ee_euler, foot_euler, foot_q = rec.outs
-        sd, idx = self.mbs.systemData, self._ode2_index
+        rf = self._row_function()
+        Q, Qd, z = rf.ins
+        row, margin = rf.outs
+        measured = buf.measured
+        sd = self.mbs.systemData
         commit = self._committer()
-        hh[0] = 0.0  # states committed first; the tensions at the committed state
 
         def record(t):
             i = buf.rows
             commit(t)
-            Q, Qd = sd.GetODE2Coordinates()[idx], sd.GetODE2Coordinates_t()[idx]
-            x[:], xd[:], z[:] = Q, Qd, foot._z
-            rec()
-            buf.ligament_tension[i], buf.muscle_force[i] = T[:n_lig], T[n_lig:]
-            buf.actuator_length[i] = Q[6:10] + rod_ref
-            buf.actuator_velocity[i] = Qd[6:10]
-            buf.load_cell_force[i] = F_cell
-            buf.ee_euler_xyz[i], buf.foot_euler_xyz[i], buf.foot_q[i] = ee_euler, foot_euler, foot_q
-            return finish(i, t)
+            Q[:], Qd[:], z[:] = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), foot._z
+            rf()
+            table[i, measured] = row
+            return finish(i, t), margin[0] >= 0.0  # NaN: False
 
         return record
 
@@ -805,26 +840,31 @@ class _StepWorker:
 
 
 class _LogBuffers:
-    """Preallocated log rows of a simulate() run; ``rows`` counts the rows written."""
+    """Preallocated log rows of a simulate() run; ``rows`` counts the rows written. One contiguous
+    table (a row per control instant, columns in ``LOG_COLUMNS`` order) so that the native record
+    call fills a row with one copy; the named arrays are column views of it."""
 
     def __init__(self, n, n_act, n_lig, n_mus):
         self.rows = 0
-        self.time = np.zeros(n)
-        for key, width in (("ee_euler_xyz", 3), ("foot_euler_xyz", 3), ("foot_q", 2), ("actuator_length", n_act),
-                           ("actuator_velocity", n_act), ("force_command", n_act), ("load_cell_force", n_act),
-                           ("ligament_tension", n_lig), ("muscle_force", n_mus), ("interaction_wrench", 6)):
-            setattr(self, key, np.zeros((n, width)))
+        widths = {"time": 1, "actuator_length": n_act, "actuator_velocity": n_act, "load_cell_force": n_act,
+                  "ee_euler_xyz": 3, "foot_euler_xyz": 3, "foot_q": 2, "ligament_tension": n_lig,
+                  "muscle_force": n_mus, "interaction_wrench": 6, "force_command": n_act}
+        self.columns, start = {}, 0
+        for key in LOG_COLUMNS:
+            self.columns[key] = slice(start, start + widths[key])
+            start += widths[key]
+        self.table = np.zeros((n, start))
+        for key, cols in self.columns.items():
+            setattr(self, key, self.table[:, cols])
+        self.time = self.table[:, 0]
+        # the block the native record_row call writes (actuator_length ... muscle_force)
+        self.measured = slice(self.columns["actuator_length"].start, self.columns["muscle_force"].stop)
 
     def log(self, plant) -> PlantLog:
         r = self.rows
-        return PlantLog(
-            time=self.time[:r].copy(), ee_euler_xyz=self.ee_euler_xyz[:r].copy(),
-            foot_euler_xyz=self.foot_euler_xyz[:r].copy(), foot_q=self.foot_q[:r].copy(),
-            actuator_length=self.actuator_length[:r].copy(), actuator_velocity=self.actuator_velocity[:r].copy(),
-            force_command=self.force_command[:r].copy(), load_cell_force=self.load_cell_force[:r].copy(),
-            ligament_tension=self.ligament_tension[:r].copy(), muscle_force=self.muscle_force[:r].copy(),
-            interaction_wrench=self.interaction_wrench[:r].copy(), ligament_names=plant.model.ligament_names,
-            muscle_names=plant.model.muscle_names, safety_events=list(plant.safety_events), stopped=plant.stopped)
+        part = {key: np.ascontiguousarray(getattr(self, key)[:r]) for key in LOG_COLUMNS}
+        return PlantLog(**part, ligament_names=plant.model.ligament_names, muscle_names=plant.model.muscle_names,
+                        safety_events=list(plant.safety_events), stopped=plant.stopped)
 
 
 # ------------------------------------------------------------------------------------------------
