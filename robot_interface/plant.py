@@ -879,17 +879,24 @@ class JointSpacePD:
         self.k_p = float(k_p)
         # critically damped against the reflected actuator mass
         self.k_d = 2.0 * np.sqrt(self.k_p * plant.m_rod) if k_d is None else float(k_d)
-        # the platform's own IK Function, called natively (once per control period)
+        # the platform's own IK Function, called natively (once per control period); the law itself in
+        # the same native call (one call per control instant)
         f = plant.platform.f_lengths
         self._ik = _NativeCall(f, compile_native(f, plant.config.cache_dir))
         self._ik.ins[1][:] = plant.platform._centre(None)
+        th, s, v = ca.SX.sym("theta_d", 3), ca.SX.sym("s", plant.n), ca.SX.sym("s_dot", plant.n)
+        law = self.k_p * (f(th, ca.DM(self._ik.ins[1])) - s) - self.k_d * v
+        law_fn = ca.Function("joint_space_pd", [th, s, v], [law])
+        self._law = _NativeCall(law_fn, compile_native(law_fn, plant.config.cache_dir))
 
     def desired_lengths(self, t) -> np.ndarray:
         self._ik.ins[0][:] = self.theta_d(t)
         return self._ik()[0].ravel().copy()
 
     def __call__(self, t, meas) -> np.ndarray:
-        return self.k_p * (self.desired_lengths(t) - meas["actuator_length"]) - self.k_d * meas["actuator_velocity"]
+        ins = self._law.ins
+        ins[0][:], ins[1][:], ins[2][:] = self.theta_d(t), meas["actuator_length"], meas["actuator_velocity"]
+        return self._law()[0].ravel().copy()
 
 
 def hold_then_sinusoid(hold: float = 1.0, amplitude_deg=(15.0, 8.0, 0.0), period: float = 4.0):

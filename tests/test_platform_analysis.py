@@ -77,19 +77,38 @@ def test_table_a1_peak_actuator_force(plat):
         assert np.allclose(platform.jacobian(np.radians(th_deg)).T @ F, tau, atol=1e-9)
 
 
-def test_moment_capacity_against_table_3_6(plat, limits):
-    """Table 3.6 moment capacity with 2000 N actuators: X 151, Y 38, Z 68 Nm.
-
-    DISCREPANCY (not fudged): the reconstruction gives about X 79, Y 80, Z 39 Nm (minimum-norm
-    forces, minimum over the common workspace of all 27 centres; 117 / 106 / 51 Nm at the nominal
-    centre alone). The thesis does not state the method or the workspace set it minimised over,
-    and its passive-joint geometry (Fig 3.10) is lost, so the numbers are not reproduced; the
-    spec (ch3 §5.5) classes them as loose targets. The test checks the physics of the capacity
-    (the limiting forces saturate exactly one actuator at 2000 N) and pins the regression values.
-    """
+@pytest.fixture(scope="module")
+def capacity(plat, limits):
     data, platform = plat
     lim, centres = limits
-    cap = pa.moment_capacity(platform, lim, settings=data.analysis, centres=centres)
+    return pa.moment_capacity(platform, lim, settings=data.analysis, centres=centres)
+
+
+TABLE_3_6_CAPACITY = {"x": 151.0, "y": 38.0, "z": 68.0}
+
+
+def test_moment_capacity_against_table_3_6(plat, capacity):
+    """Table 3.6 moment capacity with 2000 N actuators: X 151, Y 38, Z 68 Nm.
+
+    Thesis definition (Sec 3.3.3): per X, Y, Z direction, the maximum moment the 2000 N actuators
+    can apply at each orientation of the common workspace (all 27 centre variations, passive joint
+    limits), smallest over the workspace. Ours: minimum-norm forces (J^+)^T tau for tau along one
+    Euler axis (the others zero), J = dl/dTheta (Euler-angle generalised moments).
+
+    DISCREPANCY (not fudged): ours is about X 79, Y 80, Z 39 Nm. Other readings, computed on the
+    same workspace, do not reproduce it either: spatial moments (J E^-1) 134 / 158 / 42; body-frame
+    moments 83 / 106 / 48; the others free (max tau_j = 2000 sum_i |J_ij|) 253 / 266 / 70; the LP
+    (best use of the redundancy) is >= the minimum norm. At neutral alone: 384 / 605 / 76. The
+    thesis's ORDER (Y weakest, X three times Y) cannot come from our geometry by any of these: our
+    Y column of J (lever 0.154 m) is the largest and X (0.100 m) the middle one, consistent with the
+    thesis's own motion limits (Y +-26 deg, the smallest range, needs the largest lever) but not
+    with its capacity. Its geometry (Fig 3.2, Fig 3.10) is lost and its method unstated (spec ch3
+    §5.5 / §10 #9: loose targets). This test checks the physics (the limiting forces saturate
+    exactly one actuator at 2000 N) and pins the regression values; the strict xfail below records
+    the thesis values.
+    """
+    data, platform = plat
+    cap = capacity
     assert cap["x"] == pytest.approx(78.8, rel=0.05)
     assert cap["y"] == pytest.approx(80.1, rel=0.05)
     assert cap["z"] == pytest.approx(38.7, rel=0.05)
@@ -102,18 +121,31 @@ def test_moment_capacity_against_table_3_6(plat, limits):
     assert np.all(pa.moment_capacity_at(J, 2000.0, "lp")[0] >= c - 1e-6)
 
 
+@pytest.mark.xfail(strict=True, reason="Table 3.6 moment capacity (151 / 38 / 68 Nm) is not reproduced by any "
+                   "reading tried (ours 79 / 80 / 39 Nm; its Y-weakest order contradicts the reconstructed "
+                   "geometry); see test_moment_capacity_against_table_3_6")
+def test_table_3_6_moment_capacity_within_10_percent(capacity):
+    for axis, value in TABLE_3_6_CAPACITY.items():
+        assert capacity[axis] == pytest.approx(value, rel=0.10), axis
+
+
 def test_table_7_5_effective_inertia(plat):
     """Table 7.5: M_eff = M_e + (m_a1 + m_a2) J^T (I + K)^-1 J (7.68) at neutral, Table C.1 data.
 
-    DISCREPANCY (reported, not fudged): with m_a1 + m_a2 = 415.9 kg computed from Table C.1
-    (Table 7.3 mapping), the reconstructed J gives M_eff 10-15 % above Table 7.5 (e.g. X 0.736 vs
-    0.6455 kg m^2). The *shape* is right to < 2 %: the added inertia is linear in m_a, and
-    (i) the ratio proposed/uniform of the added inertia, which does not depend on m_a, matches
-    within 2 %; (ii) one scalar m_a (about 367 kg, i.e. the thesis's J^T J is 0.88 x ours, or J
-    uniformly 6 % smaller) fits all eight Table 7.5 entries within 2 %. Reading the thesis did not
-    explain the factor (no geometry number beyond Table 3.5; z_P = 0.41, other operating points and
-    the (3.7) P_i,0 misprint all fit worse), so it stays open: a uniform 6 % scale of the real
-    geometry or a different actuator inertia in the thesis's simulation would both explain it.
+    Thesis definition, checked step by step against pa.effective_inertia: masses m_a1 + m_a2 of the
+    higher-order model (Table 7.3: motor G_s^2 (r_s/r_m)^2 J_m = 411.2 kg, screw + rod m_r + G_s^2 J_s
+    = 4.7 kg; not the sensor mass m_f); reflected through the inner force loop in ACTUATOR space,
+    (I + K)^-1 with the 4 x 4 K = [U'_m v0] diag(k) [U'_m v0]^T (U'_m: output singular vectors of
+    M_e' = (J^+)^T M_e J^+, gains in descending order); mapped to TASK space by J^T ... J; at the
+    task-space origin (Sec 7.6: "the linearisation point was taken to be the origin"); a full 3 x 3
+    matrix, column j = acceleration along Euler axis j. Ours does exactly that.
+
+    DISCREPANCY (reported, not fudged): ours is 10-15 % above Table 7.5 (X 0.736 vs 0.6455 kg m^2).
+    The thesis's added inertia M_eff - M_e is ours times 0.8684 +- 0.0005 in EVERY printed entry of
+    both tables (the factor does not depend on K: the gains and U'_m are right), i.e. the thesis's
+    m_a J^T J is a uniform 0.868 x ours: m_a = 361 kg with our J, or our J with all singular values
+    0.932 x larger. Neither has a source: Table C.1 gives 415.9 kg, and a uniform scale of J is not a
+    geometry change allowed by Table 3.5 (r1, OA fixed). Strict xfail below records the 2 % target.
     """
     data, platform = plat
     a = data.actuators
@@ -132,12 +164,27 @@ def test_table_7_5_effective_inertia(plat):
         up, uu = added(TABLE_7_5_PROPOSED)[ij], added(TABLE_7_5_UNIFORM)[ij]
         lo, hi = (up - 5e-5) / (uu + 5e-5), (up + 5e-5) / (uu - 5e-5)
         assert 0.98 * lo <= added(Mp)[ij] / added(Mu)[ij] <= 1.02 * hi
-    # One fitted scalar m_a reproduces every entry within 2 %.
-    m_fit = 367.0
+    # The disagreement is one scalar on the added inertia: thesis / ours = 0.868 in every entry
+    # printed with >= 3 significant digits of added inertia (not the proposed yz 0.0014); the spread
+    # 0.003 is the 4-decimal rounding of the smallest (Z, 0.024 kg m^2) of them.
+    ratios = [(T[ij] - a.M_e0[ij]) / (M[ij] - a.M_e0[ij]) for M, T in ((Mu, TABLE_7_5_UNIFORM), (Mp, TABLE_7_5_PROPOSED))
+              for ij in ENTRIES if abs(T[ij] - a.M_e0[ij]) > 0.01]
+    assert len(ratios) == 7
+    assert np.ptp(ratios) < 0.003 and np.mean(ratios) == pytest.approx(0.8684, abs=0.002)
+
+
+@pytest.mark.xfail(strict=True, reason="Table 7.5 is 0.868 x our added inertia m_a J^T (I+K)^-1 J in every "
+                   "entry (uniform factor of unknown source: m_a 361 vs Table C.1's 415.9 kg, or J 6.8 % "
+                   "smaller); see test_table_7_5_effective_inertia")
+def test_table_7_5_effective_inertia_within_2_percent(plat):
+    """The Ch 7 target: (7.68) with the Table C.1 data and our J reproduces Table 7.5 within 2 %."""
+    data, platform = plat
+    a = data.actuators
+    J = platform.jacobian([0, 0, 0])
     for gains, T in ((a.gains_uniform, TABLE_7_5_UNIFORM), (a.gains_proposed, TABLE_7_5_PROPOSED)):
-        M = pa.effective_inertia(J, a.M_e0, m_fit, gains)
+        M = pa.effective_inertia(J, a.M_e0, a.reflected_mass, gains)
         for ij in ENTRIES:
-            assert M[ij] == pytest.approx(T[ij], rel=0.02)
+            assert M[ij] == pytest.approx(T[ij], rel=0.02), ij
 
 
 # ---- dynamics ---------------------------------------------------------------------------------
