@@ -404,9 +404,10 @@ class CoupledPlant:
         force_uf, jac_uf = self._residual_callbacks(nq)
         M = np.zeros((nq, nq))
         M[6:10, 6:10] = np.eye(4) * self.m_rod
+        # no stiffness / damping matrices (empty, allowed by Exudyn): zero ones cost two dense 22 x 22
+        # products in every residual; all forces are in force_uf
         self.coupling = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=M,
-                                                        forceUserFunction=force_uf, jacobianUserFunction=jac_uf,
-                                                        stiffnessMatrix=np.zeros((nq, nq)), dampingMatrix=np.zeros((nq, nq))))
+                                                        forceUserFunction=force_uf, jacobianUserFunction=jac_uf))
         k = np.diag(np.asarray(cfg.bushing_stiffness, float))
         d = np.diag(np.asarray(cfg.bushing_damping, float))
         x_E0 = np.asarray(self.model.x_E0, float)
