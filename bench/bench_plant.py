@@ -9,11 +9,14 @@ exact Jacobian, applied as joint torques; the plant's default) and the per-eleme
 - control period of the benchmark controller: every 1 ms integration step, and the thesis's 3 ms outer
   loop (the integration step stays 1 ms).
 Prints wall times (best of ``repeats``), the real-time factor of each setting, the path ratios and
-whether the full plant (compiled) runs >= 10x faster than real time. Run:
+whether the full plant (compiled) runs >= 10x faster than real time. The target is on wall time; the
+process CPU time (best of ``repeats``) and the load average before/after are printed too, because on
+a shared machine wall time also counts the waits for a core. Run:
 python -m bench plant   (or python bench/bench_plant.py [seconds] [paths, comma separated] [repeats])
 """
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -33,12 +36,12 @@ def _run(force_path: str, duration: float, tol: float, control_period: float, re
     plant = CoupledPlant(PlantConfig(force_path=force_path, step=STEP_S, newton_tolerance=tol))
     controller = JointSpacePD(plant, hold_then_sinusoid(hold=1.0, amplitude_deg=(15.0, 8.0, 0.0), period=4.0))
     plant.simulate(controller, 10 * control_period, control_period=control_period)  # warm-up: libraries, caches
-    best, log = np.inf, None
+    best, cpu, log = np.inf, np.inf, None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         log = plant.simulate(controller, duration, control_period=control_period)
-        best = min(best, time.perf_counter() - t0)
-    return best, log
+        best, cpu = min(best, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    return best, cpu, log
 
 
 def main(duration: float = DURATION_S, paths=PATHS, repeats: int = 3) -> dict:
@@ -53,15 +56,18 @@ def main(duration: float = DURATION_S, paths=PATHS, repeats: int = 3) -> dict:
     print(f"coupled plant, {duration:g} s simulated, integration step {STEP_S * 1e3:g} ms, all ligaments and "
           f"muscles; wall time best of {repeats} (compiled) / 1 (connector paths)")
     out, wall, logs = {}, {}, {}
+    out["load_average_before"] = os.getloadavg()[0]
+    print(f"load average (1 min) before: {out['load_average_before']:.2f} on {os.cpu_count()} cores")
     for label, path, tol, cp, n in cases:
         key = f"{label}_tol{tol:.0e}_control{cp * 1e3:g}ms"
-        wall[key], logs[key] = _run(path, duration, tol, cp, n)
+        wall[key], cpu, logs[key] = _run(path, duration, tol, cp, n)
         rt = duration / wall[key]
-        out[f"{key}_s"], out[f"{key}_real_time_factor"] = wall[key], rt
+        out[f"{key}_s"], out[f"{key}_cpu_s"], out[f"{key}_real_time_factor"] = wall[key], cpu, rt
         stop = f"  STOPPED: {logs[key].safety_events[-1]}" if logs[key].stopped else ""
+        n_steps = duration / STEP_S
         print(f"{label:>8} force path, Newton tol {tol:.0e}, controller every {cp * 1e3:g} ms: {wall[key]:.2f} s wall, "
-              f"real-time factor {rt:.1f}x ({wall[key] / (duration / STEP_S) * 1e6:.0f} us per 1 ms step){stop}",
-              flush=True)
+              f"real-time factor {rt:.1f}x ({wall[key] / n_steps * 1e6:.0f} us per 1 ms step; CPU {cpu / n_steps * 1e6:.0f} us)"
+              f"{stop}", flush=True)
     ref = f"compiled_tol{BENCH_TOLERANCE:.0e}_control1ms"
     for path in ("symbolic", "python"):
         key = f"{path}_tol{BENCH_TOLERANCE:.0e}_control1ms"
@@ -83,6 +89,8 @@ def main(duration: float = DURATION_S, paths=PATHS, repeats: int = 3) -> dict:
                   f"(target >= {TARGET:g}x: {'met' if rt >= TARGET else 'NOT met'})")
     if ref in wall:
         out["real_time_factor"] = duration / wall[ref]
+    out["load_average_after"] = os.getloadavg()[0]
+    print(f"load average (1 min) after: {out['load_average_after']:.2f}")
     return out
 
 

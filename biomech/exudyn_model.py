@@ -749,10 +749,10 @@ def _settings(exu, duration, step, sample_period, spectral_radius=0.8):
     s.timeIntegration.verboseMode = 0
     s.timeIntegration.generalizedAlpha.spectralRadius = spectral_radius
     s.timeIntegration.newton.useModifiedNewton = True
-    s.solutionSettings.writeSolutionToFile = False
-    s.solutionSettings.sensorsWritePeriod = float(sample_period)
-    s.displayStatistics = False
-    s.displayComputationTime = False
+    s.solution.file.write = False  # Exudyn 1.13 names (the old ones warn)
+    s.solution.sensors.writePeriod = float(sample_period)
+    s.show.statistics = False
+    s.show.computationTime = False
     return s
 
 
