@@ -829,8 +829,8 @@ def holding_torques(foot: ExudynFoot, q, wrench=None, k_lock: float = 1e6) -> np
     s.staticSolver.verboseMode = 0
     s.staticSolver.newton.relativeTolerance = 1e-12
     s.staticSolver.newton.absoluteTolerance = 1e-12
-    s.solutionSettings.writeSolutionToFile = False
-    s.displayStatistics = False
+    s.solution.file.write = False
+    s.show.statistics = False
     try:
         mbs.SolveStatic(s)
     except Exception as exc:
