@@ -87,6 +87,9 @@ class PlantConfig:
     step: float = 1e-3  # integration step (s)
     newton_tolerance: float = 1e-8  # Exudyn's Newton relative tolerance (1e-8: the reference runs; the
     # benchmark's 1e-4 moves the angles by < 0.01 deg over 1 s, tests/test_plant_speed.py)
+    newton_contractivity: float = 0.05  # modified Newton takes a fresh Jacobian when an iteration shrinks
+    # the residual by less than this (Exudyn's default 0.5 keeps the t = 0 Jacobian while the foot moves:
+    # ~3 iterations per step instead of ~2.6; a Jacobian costs about as much as 50 residuals)
     friction: bool = True  # rod friction (7.67) with data/actuators.yaml friction values
     threaded_step: bool = True  # step(): the solver runs on in a worker thread and waits in its pre-step
     # function for each command (keeps the modified-Newton Jacobian); False: one SolveSteps per period
@@ -117,6 +120,8 @@ class PlantConfig:
             raise AnkleRehabError(f"force_path = {self.force_path!r}: allowed compiled, python, symbolic")
         if not (np.isfinite(self.newton_tolerance) and 1e-12 <= self.newton_tolerance <= 1e-3):
             raise AnkleRehabError(f"newton_tolerance = {self.newton_tolerance!r}: allowed [1e-12, 1e-3]")
+        if not (np.isfinite(self.newton_contractivity) and 0.0 < self.newton_contractivity <= 1.0):
+            raise AnkleRehabError(f"newton_contractivity = {self.newton_contractivity!r}: allowed (0, 1]")
         if not (np.isfinite(self.step) and 1e-5 <= self.step <= 5e-3):
             raise AnkleRehabError(f"step = {self.step!r} s: allowed [1e-5, 5e-3] s")
         return self
@@ -428,6 +433,7 @@ class CoupledPlant:
         s.timeIntegration.generalizedAlpha.spectralRadius = 0.8
         s.timeIntegration.newton.useModifiedNewton = True
         s.timeIntegration.newton.relativeTolerance = float(cfg.newton_tolerance)
+        s.timeIntegration.newton.modifiedNewtonContractivity = float(cfg.newton_contractivity)
         s.solution.file.write = False
         s.solution.sensors.writePeriod = 1e9
         s.show.statistics = False

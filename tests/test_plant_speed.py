@@ -92,6 +92,26 @@ def test_bad_newton_tolerance():
 
     with pytest.raises(AnkleRehabError, match="newton_tolerance"):
         CoupledPlant(PlantConfig(newton_tolerance=0.1))
+    with pytest.raises(AnkleRehabError, match="newton_contractivity"):
+        CoupledPlant(PlantConfig(newton_contractivity=0.0))
+
+
+def test_jacobian_refresh_threshold_keeps_the_run(reference):
+    """The plant's modified-Newton threshold (fresh Jacobian when an iteration contracts by less than
+    0.05) against Exudyn's 0.5 (the t = 0 Jacobian kept): the same run to far below the accuracy the
+    benchmark setting itself has against the tight reference."""
+    runs = {}
+    for c in (0.05, 0.5):
+        plant = CoupledPlant(PlantConfig(newton_tolerance=BENCH_TOLERANCE, newton_contractivity=c))
+        runs[c] = plant.simulate(JointSpacePD(plant, _theta_d()), DURATION, 1e-3)
+        assert not runs[c].stopped
+    a, b = runs[0.05], runs[0.5]
+    assert np.rad2deg(np.ptp(a.foot_euler_xyz[:, 0])) > 5.0
+    for key in ("ee_euler_xyz", "foot_euler_xyz", "foot_q"):
+        assert np.rad2deg(np.abs(getattr(a, key) - getattr(b, key)).max()) < 1e-3, key
+    for key in ("ligament_tension", "muscle_force"):
+        x, y = getattr(a, key), getattr(b, key)
+        assert np.all(np.abs(x - y) <= 0.002 * np.maximum(np.abs(y).max(axis=0), 0.1)), key
 
 
 def test_threaded_step_equals_solve_steps_step_and_restarts():
