@@ -22,27 +22,43 @@ from robot_interface.executor import CONTROLLERS, MODES, ExecutionSettings, exec
 #: plant's default soft strap (5e4 N/m, 500 N m/rad) the platform moves several mm relative to the
 #: foot under the -150 N vertical force, the 3-DOF forward kinematics leaves 1-5 mm of length residual
 #: and its yaw estimate errs by degrees; the robot would then need the inclinometer and the centre-of-
-#: rotation estimate (thesis 8.4.2), which the executor does not run yet.
+#: rotation estimate (thesis 8.4.2), which the executor runs with --estimate-centre.
 SIM_STRAP_STIFFNESS = (5.0e5, 5.0e5, 5.0e5, 5.0e3, 5.0e3, 5.0e3)   # N/m (x3), N m/rad (x3)
 SIM_STRAP_DAMPING = (150.0, 150.0, 150.0, 1.5, 1.5, 1.5)            # N s/m, N m s/rad
 #: integration step of the plant: one step per 0.75 ms inner force-loop period
 SIM_PLANT_STEP_S = 0.00075
 
 
-def make_simulated_robot(platform, dynamics, plan: dict, model, plant_config=None):
+#: the simulated patient's capability per mode when none is given (0 = relaxed foot)
+DEFAULT_CAPABILITY = {"passive": 0.0, "assisted": 0.5, "active": 1.0, "resistive": 1.0}
+
+
+def make_simulated_robot(platform, dynamics, plan: dict, model, plant_config=None, capability: float = 0.0,
+                         iterations: int = 1, ankle_offset_m=None, inclinometer: bool = True,
+                         there_and_back: bool = False):
     """The simulated robot: the coupled Exudyn foot + platform plant (robot_interface.plant), started
     at rest at the plan's first joint angles, behind the robot's embedded 0.75 ms MIMO force loop
-    (driver.InnerForceLoopPlant), stepped at the plan's control period."""
+    (driver.InnerForceLoopPlant), stepped at the plan's control period; the patient
+    (robot_interface.patient) follows the executed plan with ``capability`` (0: relaxed), and the
+    platform carries a 40 Hz inclinometer. ``ankle_offset_m``: the true ankle centre minus the
+    robot's nominal one (a misplaced foot)."""
     from robot_interface.driver import InnerForceLoopPlant, SimulatedRobot
+    from robot_interface.executor import executed_joint_trajectory
+    from robot_interface.patient import PatientInTheLoop, PatientReference, VoluntaryEffort
     from robot_interface.plant import CoupledPlant, PlantConfig
 
     period = float(plan["control_period_s"])
     q0 = np.asarray(plan["trajectory"]["q_rad"][0], float)
     cfg = plant_config or PlantConfig(bushing_stiffness=SIM_STRAP_STIFFNESS, bushing_damping=SIM_STRAP_DAMPING,
                                       step=SIM_PLANT_STEP_S, side=plan.get("side", "right"))
+    if ankle_offset_m is not None:
+        cfg = cfg.replace(ankle_offset_m=tuple(float(v) for v in ankle_offset_m))
     plant = CoupledPlant(cfg, model=model)
     loop = InnerForceLoopPlant(plant, platform, control_period=period, q0=q0)
-    return SimulatedRobot(loop, control_period=period)
+    effort = VoluntaryEffort(capability=float(capability))
+    ref = None if effort.relaxed else PatientReference(*executed_joint_trajectory(plan, iterations, there_and_back))
+    patient = PatientInTheLoop(loop, plant, effort, ref, inclinometer_period=0.025 if inclinometer else None)
+    return SimulatedRobot(patient, control_period=period)
 
 
 def _plots(out: Path, log: dict, ligament_names) -> list[str]:
@@ -131,7 +147,9 @@ def _plots(out: Path, log: dict, ligament_names) -> list[str]:
 
 
 def run_execute(plan_path, out_dir, controller="impedance", mode="passive", iterations=1, model=None,
-                robot_factory=None) -> dict:
+                robot_factory=None, capability=None, ilic_law="both", estimate_centre=False,
+                ankle_offset_m=None, there_and_back=False) -> dict:
+    """``capability``: the simulated patient's (None: DEFAULT_CAPABILITY of the mode)."""
     from optimize.plan import default_platform as plan_platform, load_plan
     from robot_interface.platform import default_platform
     from robot_interface.platform_dynamics import PlatformDynamics
@@ -142,13 +160,17 @@ def run_execute(plan_path, out_dir, controller="impedance", mode="passive", iter
     if model is None:
         from biomech.model import build_default_model
         model = build_default_model(side=plan.get("side", "right"))
-    settings = ExecutionSettings(controller=controller, mode=mode, iterations=iterations)
-    driver = (robot_factory or make_simulated_robot)(plat, dyn, plan, model)
+    settings = ExecutionSettings(controller=controller, mode=mode, iterations=iterations, ilic_law=ilic_law,
+                                 estimate_centre=estimate_centre, there_and_back=there_and_back)
+    cap = DEFAULT_CAPABILITY[mode] if capability is None else capability
+    driver = (robot_factory or make_simulated_robot)(plat, dyn, plan, model, capability=cap, iterations=iterations,
+                                                     ankle_offset_m=ankle_offset_m, there_and_back=there_and_back)
     res = execute(plan, driver, plat, dyn, settings, model=model)   # refuses before motion if outside
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = res.summary()
     summary["plan"] = str(plan_path)
+    summary["patient_capability"] = float(cap)
     summary["plots"] = _plots(out, res.log, model.ligament_names)
     buf = io.BytesIO()
     np.savez_compressed(buf, **res.log)
@@ -165,14 +187,40 @@ def register(group) -> None:
     @click.option("--sim", is_flag=True, help="Run on the simulated robot (the only driver available here).")
     @click.option("--controller", type=click.Choice(CONTROLLERS), default="impedance", show_default=True)
     @click.option("--mode", type=click.Choice(MODES), default="passive", show_default=True)
-    @click.option("--iterations", type=int, default=1, show_default=True, help="Repetitions (ilic learns between them).")
+    @click.option("--iterations", type=int, default=1, show_default=True,
+                  help="Repetitions of the exercise (there and back if the plan does not end where it starts; "
+                       "ilic learns between them).")
+    @click.option("--capability", type=float, default=None,
+                  help="Simulated patient's capability 0 (relaxed) .. 1 (healthy); default by mode: passive 0, "
+                       "assisted 0.5, active 1, resistive 1.")
+    @click.option("--ilic-law", type=click.Choice(("link", "actuator", "both")), default="both", show_default=True,
+                  help="ILIC learning law: (13) link side, (18) actuator side, or both.")
+    @click.option("--there-and-back", is_flag=True, help="Run the plan and then back to its start (a closed repetition).")
+    @click.option("--estimate-centre", is_flag=True,
+                  help="Estimate the ankle's centre of rotation online (inclinometer + lengths, thesis 8.4.2).")
+    @click.option("--ankle-offset-mm", default=None,
+                  help="Simulation: the true ankle centre minus the robot's nominal one, x,y,z in mm.")
     @click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True, help="Output folder.")
     @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
-    def execute_cmd(plan, sim, controller, mode, iterations, out_dir, as_json):
+    def execute_cmd(plan, sim, controller, mode, iterations, capability, ilic_law, there_and_back, estimate_centre,
+                    ankle_offset_mm, out_dir, as_json):
         """Execute an exported exercise plan (PLAN.json) on the robot."""
         if not sim:
             raise AnkleRehabError("execute: only the simulated robot is available; pass --sim")
-        summary = run_execute(plan, out_dir, controller, mode, iterations)
+        if capability is not None and not (np.isfinite(capability) and 0.0 <= capability <= 1.0):
+            raise AnkleRehabError(f"--capability = {capability}: allowed [0, 1]")
+        if not 1 <= iterations <= 50:
+            raise AnkleRehabError(f"--iterations = {iterations}: allowed 1..50")
+        offset = None
+        if ankle_offset_mm is not None:
+            try:
+                offset = [float(v) * 1e-3 for v in ankle_offset_mm.split(",")]
+            except ValueError:
+                offset = []
+            if len(offset) != 3 or not all(np.isfinite(offset)) or max(abs(v) for v in offset) > 0.05:
+                raise AnkleRehabError(f"--ankle-offset-mm = {ankle_offset_mm!r}: need x,y,z in mm, each within +-50")
+        summary = run_execute(plan, out_dir, controller, mode, iterations, capability=capability, ilic_law=ilic_law,
+                              estimate_centre=estimate_centre, ankle_offset_m=offset, there_and_back=there_and_back)
         if as_json:
             from anklerehab.cli import emit_json
             emit_json(summary)

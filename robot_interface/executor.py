@@ -11,10 +11,35 @@
    (``passive`` | ``assisted`` | ``active`` | ``resistive``), command limiting, write; a violation
    starts the safe stop of :mod:`robot_interface.safety`. Every signal is logged.
 
-Exercise modes (thesis 1.1 / 3.1): passive = the robot moves the relaxed foot along the plan (plan
-impedance); assisted = the patient contributes, the robot assists at reduced stiffness; active = the
-robot is nearly transparent (low impedance, gravity compensated), the plan only guides; resistive =
-the robot opposes motion as a spring about the starting pose (strength training).
+Exercise modes (thesis 1.1 / 3.1: "passive ROM exercises involve the robot guiding the user's foot
+... when the foot remains relaxed; active-assist ROM exercises require the robot to cooperate with
+the user ..., providing assistance on an as-needed basis, while active ROM exercises hand full
+control of the foot motion to the user, with the robot providing minimal interaction moments; ...
+strength training: a constant level of resistance or resistance that grows with displacement"):
+
+* ``passive``: the robot moves the (relaxed) foot along the plan with the plan's impedance;
+* ``assisted``: the patient's own effort is supplemented by the Ch 10 assist-as-needed component --
+  the adaptive feed-forward moment (10.3) on a normalised RBF grid, which grows only where the
+  patient lags the plan and decays (forgetting tau) where they do not, and the work-based stiffness
+  adaptation (10.8)-(10.10), which softens the robot along the motion when the patient leads -- on
+  half the plan's stiffness;
+* ``active``: the robot is transparent (no stiffness; a little damping, gravity and vertical force
+  compensated) and only guards limits: virtual walls (``guard_stiffness``) ``guard_margin`` beyond
+  the plan's range on every axis, and the safety layer; the patient drives (the plan is their target);
+* ``resistive``: the robot is a spring-damper about the plan's start pose (``resistive_scale`` x the
+  plan's stiffness, thesis 10.4: "the robot can be made to behave as a mechanical spring-damper unit
+  which the user can work against"), with the same walls; the patient does the plan against it.
+
+Repetitions (``iterations``): the exercise is repeated; a plan that does not end where it starts is
+run there and back (the plan, then the plan reversed in time) so that every repetition starts from
+the same pose -- the premise of iterative learning. ``ilic`` learns between repetitions with the
+paper's link-side law (13) on a task-space moment, its actuator-side law (18) on the actuator force
+commands, or both (``ilic_law``); the adaptive feed-forward carries over between repetitions.
+
+Centre of rotation (thesis 8.4.2, ``estimate_centre``): from every new inclinometer sample the
+pivot/yaw solution (8.58)-(8.59) feeds the RLS fit (8.60) of the fixed centre; once it is
+excited, the controller's forward kinematics and Jacobian (8.61)-(8.63) move to the estimate
+(rate limited, within ``centre_max_offset`` of the nominal centre).
 """
 from __future__ import annotations
 
@@ -41,20 +66,24 @@ class PlanOutsideEnvelope(AnkleRehabError):
 
 @dataclass(frozen=True)
 class ModeSettings:
-    """Scaling of the plan's impedance per exercise mode and whether the plan is tracked."""
+    """Per exercise mode: scaling of the plan's impedance, what the robot's reference is, whether
+    the tracking limit applies, the assist-as-needed component and the virtual walls."""
 
     stiffness_scale: float
     damping_scale: float
-    follow_plan: bool
+    reference: str            # "plan" | "start" (set point at the plan's first pose) | "none" (transparent)
     tracking_checked: bool
+    assist: bool = False      # Ch 10 assistance adaptation on top of the controller
+    guard: bool = False       # virtual walls beyond the plan's range
 
 
 MODE_SETTINGS = {
-    "passive": ModeSettings(1.0, 1.0, True, True),
-    "assisted": ModeSettings(0.5, 1.0, True, True),
-    "active": ModeSettings(0.05, 0.25, True, False),
-    "resistive": ModeSettings(2.0, 1.0, False, False),
+    "passive": ModeSettings(1.0, 1.0, "plan", True),
+    "assisted": ModeSettings(0.5, 1.0, "plan", True, assist=True),
+    "active": ModeSettings(0.0, 0.1, "none", False, guard=True),
+    "resistive": ModeSettings(2.0, 1.0, "start", False, guard=True),
 }
+ILIC_LAWS = ("link", "actuator", "both")
 
 
 @dataclass(frozen=True)
@@ -65,13 +94,24 @@ class ExecutionSettings:
     ramp_time: float = 0.5
     hold_fraction: float = 0.3
     hold_time: float = 0.3
-    iterations: int = 1                       # ilic: repetitions of the plan with learning between them
+    iterations: int = 1                       # repetitions of the exercise (ilic learns between them)
+    there_and_back: bool = False              # run an open plan there and back even once
+    ilic_law: str = "both"                    # the paper's (13) "link", (18) "actuator" or both
     ilic_beta: float = 2.0                    # N m s/rad per iteration, learning law (13) on z
     ilic_lambda: float = 5.0                  # 1/s, z = dq' + Lambda dq
+    ilic_beta_n: float = 0.02                 # s per iteration, law (18) on s = dF' + alpha dF
+    ilic_alpha_n: float = 20.0                # 1/s, the actuator-side alpha_theta of (15)
     adaptive_gain: float = 6.0                # Ch 10 Table 10.2 k
     adaptive_tau: float = 5.0                 # s, Table 10.2 forgetting
     adaptive_lambda: float = 5.0              # 1/s in the error signal (10.7)
     variable_eta: float = 20.0                # (9.8), Sec 9.2
+    guard_margin: float = math.radians(3.0)   # rad beyond the plan's range before a wall pushes back
+    guard_stiffness: float = 60.0             # N m/rad of the virtual walls
+    guard_damping: float = 2.0                # N m s/rad inside a wall
+    estimate_centre: bool = False             # online centre of rotation (8.58)-(8.63)
+    centre_max_offset: float = 0.02           # m, trust region of the estimate about the nominal centre
+    centre_rate: float = 0.01                 # m/s, how fast the controller's centre may move
+    centre_min_samples: int = 12              # inclinometer samples before the estimate is used
     compiled: bool = False
 
     def __post_init__(self):
@@ -79,10 +119,18 @@ class ExecutionSettings:
             raise AnkleRehabError(f"controller = {self.controller!r}: allowed {CONTROLLERS}")
         if self.mode not in MODES:
             raise AnkleRehabError(f"mode = {self.mode!r}: allowed {MODES}")
+        if self.ilic_law not in ILIC_LAWS:
+            raise AnkleRehabError(f"ilic_law = {self.ilic_law!r}: allowed {ILIC_LAWS}")
         if not (isinstance(self.iterations, int) and 1 <= self.iterations <= 50):
             raise AnkleRehabError(f"iterations = {self.iterations!r}: allowed 1..50")
         if not -1000.0 <= self.vertical_force <= 0.0:
             raise AnkleRehabError(f"vertical_force = {self.vertical_force:g} N: allowed [-1000, 0] N (compression)")
+        for name, hi in (("guard_margin", 0.5), ("guard_stiffness", 500.0), ("guard_damping", 50.0),
+                         ("centre_max_offset", 0.05), ("centre_rate", 0.1), ("ilic_beta_n", 1.0),
+                         ("ilic_alpha_n", 1000.0)):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v <= hi):
+                raise AnkleRehabError(f"{name} = {v!r}: allowed [0, {hi:g}]")
 
 
 @dataclass
@@ -98,6 +146,7 @@ class PlanData:
     K: np.ndarray      # (n, 3, 3)
     B: np.ndarray
     period: float
+    qdot: np.ndarray | None = None
 
     @classmethod
     def from_plan(cls, plan: dict) -> "PlanData":
@@ -114,7 +163,30 @@ class PlanData:
             raise AnkleRehabError(f"plan: field 'impedance_schedule' does not cover t = {t[k]:g} s")
         return cls(t, np.asarray(tr["platform_euler_xyz_rad"], float), np.asarray(tr["foot_euler_xyz_rate_rad_s"], float),
                    np.asarray(tr["q_rad"], float), np.asarray(tr["actuator_lengths_m"], float),
-                   np.asarray(tr["actuator_velocities_m_s"], float), K, B, float(plan["control_period_s"]))
+                   np.asarray(tr["actuator_velocities_m_s"], float), K, B, float(plan["control_period_s"]),
+                   np.asarray(tr["qdot_rad_s"], float) if "qdot_rad_s" in tr else None)
+
+    @property
+    def closed(self) -> bool:
+        """The plan ends where it starts (within 0.5 deg), so it can be repeated as it is."""
+        return bool(np.max(np.abs(self.theta[-1] - self.theta[0])) < math.radians(0.5)
+                    and np.max(np.abs(self.q[-1] - self.q[0])) < math.radians(0.5))
+
+    def there_and_back(self) -> "PlanData":
+        """The plan followed by the plan reversed in time (rates negated): a repeatable cycle. The
+        reversed half visits the same poses at the same speeds, so it lies in the same envelope."""
+        dt = np.diff(self.t)[::-1]
+        t = np.concatenate([self.t, self.t[-1] + np.cumsum(dt)])
+        back = slice(-2, None, -1)
+        cat = lambda a, sign=1.0: np.concatenate([a, sign * a[back]])   # noqa: E731
+        return PlanData(t, cat(self.theta), cat(self.theta_dot, -1.0), cat(self.q), cat(self.lengths),
+                        cat(self.length_rates, -1.0), cat(self.K), cat(self.B), self.period,
+                        None if self.qdot is None else cat(self.qdot, -1.0))
+
+    def repeated(self, iterations: int, there_and_back: bool = False) -> "PlanData":
+        """What one repetition is for ``iterations`` repetitions: the plan itself when it is closed
+        or run once (unless ``there_and_back``), else there and back."""
+        return self if self.closed or (iterations <= 1 and not there_and_back) else self.there_and_back()
 
 
 def _fail(what: str, k: int, t: float, detail: str):
@@ -208,8 +280,54 @@ class _Feedforward:
     def moment(self, k: int, t: float, theta, theta_dot, theta_d, theta_dot_d) -> np.ndarray:
         return np.zeros(3)
 
+    def actuator_force(self, k: int, F_meas, F_law_prev) -> np.ndarray | None:
+        """A feed-forward on the actuator force commands (N), or None."""
+        return None
+
     def end_iteration(self) -> None:
         pass
+
+
+class _Chain(_Feedforward):
+    """Several components in turn: gains passed through each, moments and forces summed."""
+
+    def __init__(self, parts):
+        self.parts = list(parts)
+
+    def gains(self, k, K, B, theta, theta_dot, theta_dot_d=None):
+        for p in self.parts:
+            K, B = p.gains(k, K, B, theta, theta_dot, theta_dot_d)
+        return K, B
+
+    def moment(self, k, t, theta, theta_dot, theta_d, theta_dot_d):
+        return sum((p.moment(k, t, theta, theta_dot, theta_d, theta_dot_d) for p in self.parts), np.zeros(3))
+
+    def actuator_force(self, k, F_meas, F_law_prev):
+        out = [f for f in (p.actuator_force(k, F_meas, F_law_prev) for p in self.parts) if f is not None]
+        return sum(out[1:], out[0]) if out else None
+
+    def end_iteration(self):
+        for p in self.parts:
+            p.end_iteration()
+
+    def find(self, cls):
+        return next((p for p in self.parts if isinstance(p, cls)), None)
+
+
+class _LimitGuard(_Feedforward):
+    """Active and resistive modes: virtual walls (spring ``k`` and damper ``b`` acting only beyond
+    [lo, hi], the plan's range widened by the margin) keep the patient-driven motion inside the
+    range the plan was made safe for."""
+
+    def __init__(self, lo, hi, k: float, b: float):
+        self.lo, self.hi, self.k, self.b = np.asarray(lo, float), np.asarray(hi, float), float(k), float(b)
+
+    def moment(self, k, t, theta, theta_dot, theta_d, theta_dot_d):
+        th = np.asarray(theta, float)
+        over = np.maximum(th - self.hi, 0.0)
+        under = np.maximum(self.lo - th, 0.0)
+        inside_wall = (over > 0) | (under > 0)
+        return -self.k * over + self.k * under - self.b * np.where(inside_wall, theta_dot, 0.0)
 
 
 class _VariableImpedance(_Feedforward):
@@ -295,22 +413,60 @@ class _AdaptiveFeedforward(_Feedforward):
 
 
 class _ILIC(_Feedforward):
-    """Iterative learning (seed 001, law (13)) of a feed-forward moment m_k(t) over repetitions of
-    the plan: m_{k+1} = m_k - beta z_k, z = dq' + Lambda dq, dq = theta - theta_d."""
+    """Iterative learning over repetitions of the exercise (seed 001, "the paper"), both learning laws:
 
-    def __init__(self, n: int, beta: float, lam: float):
+    * link side (13): a feed-forward moment m_k(t) (N m, the paper's m in (12)),
+      m_{k+1} = m_k - beta z_k, z = dq' + Lambda dq, dq = theta - theta_d (position-tracking case,
+      tau_l = 0 in (10));
+    * actuator side (18): a feed-forward n_k(t) on the four actuator force commands (N; the paper's
+      n in the motor torque (17)), n_{k+1} = n_k - beta_n s_k with the sliding vector (15) of the
+      actuator-side error: dtheta = theta - theta_d is the load-cell force error over the spring,
+      so s = dF' + alpha dF (N/s), dF = F_measured - F_law (the impedance law's force one period
+      earlier). It learns what the inner force loop repeatedly fails to deliver (rod friction,
+      reflected actuator mass), the repetitive d_a of (2).
+
+    [ASSUMPTION] The load-cell noise enters dF' directly, so the update of n is smoothed over 11
+    samples (33 ms; a "Q-filter", not in the paper) before it is applied."""
+
+    SMOOTH = 11
+
+    def __init__(self, n: int, beta: float, lam: float, law: str = "both", beta_n: float = 0.02, alpha_n: float = 20.0,
+                 period: float = 0.003):
+        self.period = float(period)
         self.m = np.zeros((n, 3))
         self.z = np.zeros((n, 3))
-        self.beta, self.lam = beta, lam
+        self.nf = np.zeros((n, 4))
+        self.s = np.zeros((n, 4))
+        self.beta, self.lam, self.law, self.beta_n, self.alpha_n = beta, lam, law, beta_n, alpha_n
+        self._dF_prev = None
+        self.iteration = 0
 
     def moment(self, k, t, theta, theta_dot, theta_d, theta_dot_d):
         k = min(k, self.m.shape[0] - 1)
         self.z[k] = (theta_dot - theta_dot_d) + self.lam * (theta - theta_d)
-        return self.m[k]
+        return self.m[k] if self.law in ("link", "both") else np.zeros(3)
+
+    def actuator_force(self, k, F_meas, F_law_prev):
+        if self.law == "link":
+            return None
+        k = min(k, self.nf.shape[0] - 1)
+        if F_law_prev is not None and k > 0 and np.all(np.isfinite(F_meas)):
+            dF = np.asarray(F_meas, float) - np.asarray(F_law_prev, float)
+            dF_rate = np.zeros(4) if self._dF_prev is None else (dF - self._dF_prev) / self.period
+            self._dF_prev = dF
+            self.s[k - 1] = dF_rate + self.alpha_n * dF     # the error of the command sent at k - 1
+        return self.nf[k]
 
     def end_iteration(self):
         self.m = self.m - self.beta * self.z
         self.z[:] = 0.0
+        if self.law != "link":
+            w = np.ones(self.SMOOTH) / self.SMOOTH
+            upd = np.column_stack([np.convolve(self.s[:, i], w, mode="same") for i in range(4)])
+            self.nf = self.nf - self.beta_n * upd
+            self.s[:] = 0.0
+            self._dF_prev = None
+        self.iteration += 1
 
 
 # ================================================================================================
@@ -342,6 +498,25 @@ class ExecutionResult:
             extra["rms_error_true_deg"] = {"x": float(r[0]), "y": float(r[1]), "z": float(r[2])}
             est = np.degrees(np.max(np.abs(L["theta_true"] - L["theta"]), axis=0))
             extra["max_estimation_error_deg"] = {"x": float(est[0]), "y": float(est[1]), "z": float(est[2])}
+        dt = float(self.settings.get("control_period_s", 0.003))
+        # work on the foot (J): net, and its positive (energy put in) and negative (energy taken out)
+        # parts; the robot's own estimate from the load cells (tau_int . theta_dot) and, in
+        # simulation, the true strap and voluntary joint moments times the true joint rates
+        def parts(power):
+            power = np.nan_to_num(np.asarray(power, float))
+            return {"net": float(np.sum(power) * dt), "positive": float(np.sum(np.maximum(power, 0.0)) * dt),
+                    "negative": float(np.sum(np.minimum(power, 0.0)) * dt)}
+
+        work = {"robot_estimate": parts(np.einsum("ij,ij->i", L["tau_int"], L["theta_dot"]))}
+        if "foot_qdot_true" in L:
+            qd = L["foot_qdot_true"]
+            if "strap_joint_moment_true" in L:
+                work["robot_true"] = parts(np.einsum("ij,ij->i", L["strap_joint_moment_true"], qd))
+            if "patient_moment_true" in L:
+                work["patient_true"] = parts(np.einsum("ij,ij->i", L["patient_moment_true"], qd))
+        extra["work_J"] = work
+        if "tau_ff" in L and np.isfinite(L["tau_ff"]).any():
+            extra["rms_feedforward_Nm"] = float(np.sqrt(np.nanmean(np.sum(L["tau_ff"] ** 2, axis=1))))
         if "ligament_tension_true" in L and np.isfinite(L["ligament_tension_true"]).any():
             extra["peak_ligament_tension_true_N"] = float(np.nanmax(L["ligament_tension_true"]))
         return {
@@ -360,17 +535,83 @@ class ExecutionResult:
 #: simulation-only signals a simulated driver may put in Measurements.extras -> log keys
 _SIM_EXTRAS = {"theta_true": ("ee_euler_xyz", 3), "foot_q_true": ("foot_q", 2),
                "ligament_tension_true": ("ligament_tension_true", None),
-               "interaction_wrench_true": ("interaction_wrench", 6)}
+               "interaction_wrench_true": ("interaction_wrench", 6),
+               "patient_moment_true": ("voluntary_moment", 2), "strap_joint_moment_true": ("strap_joint_moment", 2),
+               "foot_qdot_true": ("foot_qdot", 2)}
 
-_LOG_KEYS = ("t", "t_meas", "theta_d", "theta", "theta_dot", "lengths", "F_meas", "F_cmd", "F_law", "tau_cmd",
-             "tau_int", "f_vert", "K_diag", "stopping", "iteration")
+_LOG_KEYS = ("t", "t_meas", "theta_d", "theta_ref", "theta", "theta_dot", "lengths", "F_meas", "F_cmd", "F_law",
+             "tau_cmd", "tau_ff", "tau_int", "f_vert", "K_diag", "centre", "stopping", "iteration")
+
+
+def _controller_parts(settings: ExecutionSettings, mode: ModeSettings, pd: PlanData, model, limits: SafetyLimits):
+    n = pd.t.size
+    parts = []
+    if settings.controller == "variable":
+        parts.append(_VariableImpedance(model, pd, settings.variable_eta))
+    elif settings.controller == "ilic":
+        parts.append(_ILIC(n, settings.ilic_beta, settings.ilic_lambda, settings.ilic_law, settings.ilic_beta_n,
+                           settings.ilic_alpha_n, pd.period))
+    if settings.controller == "adaptive" or mode.assist:
+        parts.append(_AdaptiveFeedforward(pd.period, settings.adaptive_gain, settings.adaptive_tau,
+                                          settings.adaptive_lambda))
+    if mode.guard:
+        lo = np.maximum(pd.theta.min(axis=0) - settings.guard_margin, limits.theta_min)
+        hi = np.minimum(pd.theta.max(axis=0) + settings.guard_margin, limits.theta_max)
+        parts.append(_LimitGuard(lo, hi, settings.guard_stiffness, settings.guard_damping))
+    return _Chain(parts)
+
+
+class _CentreEstimator:
+    """Thesis 8.4.2 online: pivot and yaw from lengths + inclinometer (8.58)-(8.59), RLS of the
+    fixed centre (8.60); :meth:`centre` moves the controller's centre toward the estimate at a
+    limited rate once enough samples are in, inside a trust region about the nominal centre."""
+
+    def __init__(self, platform: Platform, settings: ExecutionSettings, period: float):
+        from robot_interface.impedance import CentreOfRotationRLS
+
+        self.platform = platform
+        self.nominal = np.asarray(platform.geometry.centre, float).copy()
+        self.rls = CentreOfRotationRLS(self.nominal)
+        self.s, self.period = settings, period
+        self.current = self.nominal.copy()
+        self._rho = None
+        self.samples = 0
+        self.failures = 0
+
+    def update(self, m) -> None:
+        from robot_interface.impedance import pivot_yaw_estimate, rotation_zxy
+
+        if m.inclinometer is None or not np.all(np.isfinite(m.inclinometer)):
+            return
+        phi_x, phi_y = (float(v) for v in m.inclinometer)
+        try:
+            yaw, t0 = pivot_yaw_estimate(self.platform, m.lengths, phi_x, phi_y, rho0=self._rho)
+        except SolverError:
+            self.failures += 1
+            return
+        self._rho = np.r_[yaw, t0]
+        self.rls.update(rotation_zxy(phi_x, phi_y, yaw), t0)
+        self.samples += 1
+
+    def centre(self) -> np.ndarray:
+        if self.samples >= self.s.centre_min_samples:
+            est = self.rls.centre
+            d = est - self.nominal
+            r = float(np.linalg.norm(d))
+            if r > self.s.centre_max_offset:
+                est = self.nominal + d * (self.s.centre_max_offset / r)
+            step = est - self.current
+            n = float(np.linalg.norm(step))
+            lim = self.s.centre_rate * self.period
+            self.current = self.current + (step if n <= lim else step * (lim / n))
+        return self.current
 
 
 def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDynamics,
             settings: ExecutionSettings = ExecutionSettings(), limits: SafetyLimits | None = None,
             model=None) -> ExecutionResult:
     """Check the plan against the envelope (raises PlanOutsideEnvelope before any motion), then run it."""
-    pd = PlanData.from_plan(plan)
+    pd = PlanData.from_plan(plan).repeated(settings.iterations, settings.there_and_back)
     limits = limits or SafetyLimits.from_platform(platform.geometry)
     envelope = check_envelope(pd, platform, dynamics, limits, settings)
     mode = MODE_SETTINGS[settings.mode]
@@ -380,50 +621,59 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
                                compiled=settings.compiled)
     hold_law = ImpedanceController(platform, dynamics, ctrl.params)
     n = pd.t.size
-    if settings.controller == "variable":
-        ff = _VariableImpedance(model, pd, settings.variable_eta)
-    elif settings.controller == "adaptive":
-        ff = _AdaptiveFeedforward(pd.period, settings.adaptive_gain, settings.adaptive_tau, settings.adaptive_lambda)
-    elif settings.controller == "ilic":
-        ff = _ILIC(n, settings.ilic_beta, settings.ilic_lambda)
-    else:
-        ff = _Feedforward()
+    ff = _controller_parts(settings, mode, pd, model, limits)
+    cor = _CentreEstimator(platform, settings, pd.period) if settings.estimate_centre else None
     safety = SafetyMonitor(limits if mode.tracking_checked else _no_tracking(limits), pd.period)
     log = {k: [] for k in _LOG_KEYS}
     sim_log: dict = {}
     stop: SafeStop | None = None
     open_loop = False
-    F_last = None
     F_hold = None
     completed = False
-    iterations = settings.iterations if settings.controller == "ilic" else 1
+    iterations = settings.iterations
     t0 = driver.now()
     m0 = driver.read_sensors()
     theta_start = platform.forward_kinematics(m0.lengths, theta0=pd.theta[0], residual_tol=1e-3)
     ctrl.reset(theta_start)
     safety.prime(m0.forces)
     F_last = np.asarray(m0.forces, float).copy()
+    F_law_prev = None
+    t_meas_prev = None
     step = 0
     for it in range(iterations):
         for k in range(n):
             t = t0 + step * pd.period
             driver.wait_until(t)
             m = driver.read_sensors()
-            th_d = pd.theta[k] if mode.follow_plan else theta_start
-            thd_d = pd.theta_dot[k] if mode.follow_plan else np.zeros(3)
+            new_sample = m.t != t_meas_prev
+            t_meas_prev = m.t
+            if cor is not None and new_sample and stop is None:
+                cor.update(m)
+                ctrl.set_centre(cor.centre())
+            # the robot's reference: the plan, the start pose (resistive) or none (transparent)
+            if mode.reference == "plan":
+                th_d, thd_d = pd.theta[k], pd.theta_dot[k]
+            elif mode.reference == "start":
+                th_d, thd_d = pd.theta[0], np.zeros(3)
+            else:
+                th_d, thd_d = ctrl.theta.copy(), np.zeros(3)
             K = mode.stiffness_scale * pd.K[k]
             B = mode.damping_scale * pd.B[k]
-            ev = safety.check_sensors(t, m, pd.length_rates[k] if (stop is None and mode.follow_plan) else None)
+            ev = safety.check_sensors(t, m, pd.length_rates[k] if (stop is None and mode.reference == "plan") else None)
             cmd = None
+            F_ff = None
             if ev is None and not open_loop:
                 if stop is not None:
                     th_d, thd_d = stop.theta_hold, np.zeros(3)
                     K = stop.stiffness(t)
                 try:
                     K, B = ff.gains(k, K, B, ctrl.theta, ctrl.theta_dot, thd_d) if stop is None else (K, B)
-                    tau_ff = ff.moment(k, t, ctrl.theta, ctrl.theta_dot, th_d, thd_d)
+                    tau_ff = ff.moment(k, t, ctrl.theta, ctrl.theta_dot, th_d if mode.reference == "plan" else pd.theta[k],
+                                       thd_d if mode.reference == "plan" else pd.theta_dot[k])
+                    F_ff = ff.actuator_force(k, m.forces, F_law_prev) if new_sample else None
                     if stop is not None:
                         tau_ff = tau_ff * stop.feedforward_scale(t)
+                        F_ff = None if F_ff is None else F_ff * stop.feedforward_scale(t)
                     cmd = ctrl.step(m.lengths, th_d, thd_d, tau_ff, stiffness=K, damping=B)
                 except SolverError as exc:
                     ev = safety._event(t, "fk", str(exc))
@@ -438,8 +688,9 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
                                             cmd.J, tau_int, F_last if stop is None else None)
             if ev is not None and stop is None:
                 theta_hold = ctrl.theta.copy()
-                stop = SafeStop(t, theta_hold, np.asarray(K, float), settings.ramp_time, settings.hold_fraction,
-                                settings.hold_time)
+                # a transparent mode has no stiffness of its own: hold with the plan's
+                K_stop = np.asarray(K, float) if mode.stiffness_scale > 0 else np.asarray(pd.K[k], float)
+                stop = SafeStop(t, theta_hold, K_stop, settings.ramp_time, settings.hold_fraction, settings.hold_time)
             if ev is not None and ev.kind in SENSOR_KINDS + ("controller",):
                 if not open_loop:
                     open_loop = True
@@ -449,23 +700,27 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
                 s = stop.blend(t)
                 F_req = (1 - s) * F_open0 + s * F_hold
             elif cmd is not None and (ev is None or stop is not None):
-                F_req = cmd.force
+                F_req = cmd.force if F_ff is None else cmd.force + F_ff
+                F_law_prev = cmd.force
             else:
                 F_req = F_last
             F_out = safety.limit_command(F_req)
             driver.write_actuator_forces(F_out)
             F_last = F_out
             # ---- log ----
-            log["t"].append(t - t0); log["t_meas"].append(m.t - t0); log["theta_d"].append(pd.theta[k] if mode.follow_plan else theta_start)
+            log["t"].append(t - t0); log["t_meas"].append(m.t - t0); log["theta_d"].append(pd.theta[k])
+            log["theta_ref"].append(np.asarray(th_d, float).copy())
             log["theta"].append(cmd.theta if cmd is not None else ctrl.theta.copy())
             log["theta_dot"].append(cmd.theta_dot if cmd is not None else ctrl.theta_dot.copy())
             log["lengths"].append(np.asarray(m.lengths)); log["F_meas"].append(np.asarray(m.forces))
             log["F_cmd"].append(F_out); log["F_law"].append(F_req)
             log["tau_cmd"].append(cmd.tau if cmd is not None else np.full(3, np.nan))
+            log["tau_ff"].append(np.asarray(tau_ff, float) if cmd is not None else np.full(3, np.nan))
             log["tau_int"].append(tau_int if tau_int is not None else np.full(3, np.nan))
             vz = platform.f_kinematics(log["theta"][-1], ctrl.centre)[3].full()[:, 2]
             log["f_vert"].append(float(vz @ np.asarray(m.forces)) if np.all(np.isfinite(m.forces)) else np.nan)
             log["K_diag"].append(np.diag(np.asarray(K, float)).copy())
+            log["centre"].append(ctrl.centre.copy())
             log["stopping"].append(stop is not None); log["iteration"].append(it)
             for key, (name, size) in _SIM_EXTRAS.items():   # simulation truth, never used for control
                 v = m.extras.get(name)
@@ -486,9 +741,16 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
             out[key] = np.array(rows, dtype=float)
     if model is not None and len(out["t"]):
         out["ligament_tension"] = ligament_tensions(model, out["theta"], pd.q, out["iteration"], n)
-    return ExecutionResult(out, list(safety.events), stop is not None, completed, envelope,
-                           {"controller": settings.controller, "mode": settings.mode, "iterations": iterations,
-                            "vertical_force_N": settings.vertical_force, "control_period_s": pd.period})
+    info = {"controller": settings.controller, "mode": settings.mode, "iterations": iterations,
+            "repetition": "as planned" if pd.t.size == PlanData.from_plan(plan).t.size else "there and back",
+            "vertical_force_N": settings.vertical_force, "control_period_s": pd.period}
+    if settings.controller == "ilic":
+        info["ilic_law"] = settings.ilic_law
+    if cor is not None:
+        info["centre_estimate"] = {"samples": cor.samples, "failures": cor.failures,
+                                   "estimate_offset_m": (cor.rls.centre - cor.nominal).tolist(),
+                                   "used_offset_m": (cor.current - cor.nominal).tolist()}
+    return ExecutionResult(out, list(safety.events), stop is not None, completed, envelope, info)
 
 
 def _no_tracking(limits: SafetyLimits) -> SafetyLimits:
@@ -526,3 +788,13 @@ def ligament_tensions(model, theta, q_plan, iteration, n_plan) -> np.ndarray:
     t_lig = np.asarray(model.f_static.map(N)(q.T, np.repeat(np.asarray(model.p_nominal)[:, None], N, axis=1))[0]).T
     t_lig[~ok] = np.nan
     return t_lig
+
+
+def executed_joint_trajectory(plan: dict, iterations: int = 1, there_and_back: bool = False):
+    """(t, q, qdot) of the joint trajectory the executor runs for ``iterations`` repetitions (each
+    repetition as :meth:`PlanData.repeated`): the target a simulated patient follows."""
+    pd = PlanData.from_plan(plan).repeated(iterations, there_and_back)
+    qdot = pd.qdot if pd.qdot is not None else np.gradient(pd.q, pd.t, axis=0)
+    n = pd.t.size
+    t = np.arange(n * iterations) * pd.period
+    return t, np.tile(pd.q, (iterations, 1)), np.tile(qdot, (iterations, 1))

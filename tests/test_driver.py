@@ -71,7 +71,7 @@ def test_cli_execute_writes_plots_and_json(tmp_path, robot, plan, model, monkeyp
     path = tmp_path / "plan.json"
     P.save_plan(plan, path)
     monkeypatch.setattr(ce, "make_simulated_robot",
-                        lambda plat_, dyn_, plan_, model_: SimulatedRobot(ForceControlledPlant(plat, dyn)))
+                        lambda plat_, dyn_, plan_, model_, **kw: SimulatedRobot(ForceControlledPlant(plat, dyn)))
     monkeypatch.setattr("biomech.model.build_default_model", lambda side="right": model)
     if "execute" not in main_group.commands:
         ce.register(main_group)
@@ -95,7 +95,7 @@ def test_cli_refuses_a_plan_outside_the_envelope(tmp_path, robot, model, monkeyp
     P.save_plan(make_plan(model, duration=0.6, amp=(0.3, 0.1)), path)
     made = []
     monkeypatch.setattr(ce, "make_simulated_robot",
-                        lambda *a: made.append(SimulatedRobot(ForceControlledPlant(plat, dyn))) or made[-1])
+                        lambda *a, **kw: made.append(SimulatedRobot(ForceControlledPlant(plat, dyn))) or made[-1])
     monkeypatch.setattr("biomech.model.build_default_model", lambda side="right": model)
     if "execute" not in main_group.commands:
         ce.register(main_group)

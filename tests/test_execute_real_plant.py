@@ -35,13 +35,13 @@ class Recorder:
     def __init__(self, faults=None):
         self.faults, self.driver = faults, None
 
-    def __call__(self, platform, dynamics, plan, model):
-        self.driver = make_simulated_robot(platform, dynamics, plan, model)
+    def __call__(self, platform, dynamics, plan, model, **kw):
+        self.driver = make_simulated_robot(platform, dynamics, plan, model, **kw)
         return FaultInjectingDriver(self.driver, self.faults) if self.faults is not None else self.driver
 
 
 def check_true_plant_within_limits(rec, log):
-    loop = rec.driver.plant                   # InnerForceLoopPlant
+    loop = rec.driver.plant.plant             # InnerForceLoopPlant (inside the patient)
     plant = loop.plant                        # CoupledPlant
     assert loop.plant_events == [] and plant.safety_events == []    # no stroke, force or solver stop
     g = plant.platform_data.geometry

@@ -85,20 +85,47 @@ def test_other_controllers_run_safely(robot, plan, model, controller):
 
 
 @pytest.mark.parametrize("mode", ["assisted", "active", "resistive"])
-def test_modes_set_the_impedance(robot, plan, mode):
+def test_modes_set_the_impedance_and_reference(robot, plan, mode):
     plat, dyn = robot
     res = execute(plan, sim_robot(robot), plat, dyn, ExecutionSettings(mode=mode))
     assert res.completed
     K_plan = P.DEFAULT_STIFFNESS_NM_PER_RAD
-    k = res.log["K_diag"][:, 0]
-    if mode == "assisted":
-        assert np.allclose(k, 0.5 * K_plan)
-    if mode == "active":                   # nearly transparent: the passive foot barely follows
-        assert np.allclose(k, 0.05 * K_plan)
+    k = res.log["K_diag"]
+    if mode == "assisted":                 # half the plan's stiffness, softened along v_d, plus a feed-forward
+        assert np.all(k <= 0.5 * K_plan + 1e-9) and np.allclose(k[0], 0.5 * K_plan)
+        assert np.allclose(res.log["theta_ref"], res.log["theta_d"])
+        assert np.max(np.abs(res.log["tau_ff"])) > 0
+    if mode == "active":                   # transparent: the relaxed stand-in foot is not moved
+        assert np.allclose(k, 0.0)
         assert np.max(np.abs(res.log["theta"][:, 0])) < 0.3 * np.max(np.abs(res.log["theta_d"][:, 0])) + 0.02
     if mode == "resistive":                # a spring about the start pose
-        assert np.allclose(res.log["theta_d"], res.log["theta_d"][0])
+        assert np.allclose(res.log["theta_ref"], res.log["theta_d"][0])
         assert np.allclose(k, 2.0 * K_plan)
+
+
+def test_limit_guard_pushes_back_only_beyond_the_plans_range():
+    from robot_interface.executor import _LimitGuard
+
+    g = _LimitGuard(lo=[-0.1, -0.1, -0.1], hi=[0.2, 0.1, 0.1], k=60.0, b=2.0)
+    inside = g.moment(0, 0.0, np.array([0.15, 0.0, -0.05]), np.array([1.0, 1.0, 1.0]), None, None)
+    assert np.all(inside == 0.0)
+    out = g.moment(0, 0.0, np.array([0.25, -0.15, 0.0]), np.array([0.5, -0.5, 0.0]), None, None)
+    np.testing.assert_allclose(out, [-60.0 * 0.05 - 2.0 * 0.5, 60.0 * 0.05 + 2.0 * 0.5, 0.0])
+
+
+def test_open_plan_repeats_there_and_back(plan, model):
+    open_plan = P.build_plan(*[np.asarray(plan["trajectory"][k])[: len(plan["trajectory"]["time_s"]) // 4]
+                               for k in ("time_s", "q_rad", "qdot_rad_s")], model=model, platform=P.default_platform(),
+                             exercise={"type": "passive_rom", "method": "test"}, limits={}, weights={}, solver={})
+    pd = PlanData.from_plan(open_plan)
+    assert not pd.closed and PlanData.from_plan(plan).closed
+    cyc = pd.repeated(3)
+    n = pd.t.size
+    assert cyc.t.size == 2 * n - 1 and np.allclose(np.diff(cyc.t), pd.period)
+    np.testing.assert_allclose(cyc.theta[-1], pd.theta[0])
+    np.testing.assert_allclose(cyc.theta[n:], pd.theta[-2::-1])
+    np.testing.assert_allclose(cyc.theta_dot[n:], -pd.theta_dot[-2::-1])
+    assert pd.repeated(1) is pd and pd.repeated(1, there_and_back=True).t.size == 2 * n - 1
 
 
 def test_envelope_refuses_before_any_motion(robot, model):
@@ -129,6 +156,10 @@ def test_bad_settings_are_named():
         ExecutionSettings(controller="pid")
     with pytest.raises(AnkleRehabError, match="mode"):
         ExecutionSettings(mode="fast")
+    with pytest.raises(AnkleRehabError, match="ilic_law"):
+        ExecutionSettings(ilic_law="both sides")
+    with pytest.raises(AnkleRehabError, match="guard_stiffness"):
+        ExecutionSettings(guard_stiffness=-1.0)
     assert set(CONTROLLERS) == {"impedance", "variable", "adaptive", "ilic"} and len(MODES) == 4
 
 
