@@ -147,7 +147,7 @@ def _plots(out: Path, log: dict, ligament_names) -> list[str]:
 
 
 def run_execute(plan_path, out_dir, controller="impedance", mode="passive", iterations=1, model=None,
-                robot_factory=None, capability=None, ilic_law="both", estimate_centre=False,
+                robot_factory=None, capability=None, ilic_law="link", estimate_centre=False,
                 ankle_offset_m=None, there_and_back=False) -> dict:
     """``capability``: the simulated patient's (None: DEFAULT_CAPABILITY of the mode)."""
     from optimize.plan import default_platform as plan_platform, load_plan
@@ -193,7 +193,7 @@ def register(group) -> None:
     @click.option("--capability", type=float, default=None,
                   help="Simulated patient's capability 0 (relaxed) .. 1 (healthy); default by mode: passive 0, "
                        "assisted 0.5, active 1, resistive 1.")
-    @click.option("--ilic-law", type=click.Choice(("link", "actuator", "both")), default="both", show_default=True,
+    @click.option("--ilic-law", type=click.Choice(("link", "actuator", "both")), default="link", show_default=True,
                   help="ILIC learning law: (13) link side, (18) actuator side, or both.")
     @click.option("--there-and-back", is_flag=True, help="Run the plan and then back to its start (a closed repetition).")
     @click.option("--estimate-centre", is_flag=True,

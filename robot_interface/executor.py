@@ -96,7 +96,7 @@ class ExecutionSettings:
     hold_time: float = 0.3
     iterations: int = 1                       # repetitions of the exercise (ilic learns between them)
     there_and_back: bool = False              # run an open plan there and back even once
-    ilic_law: str = "both"                    # the paper's (13) "link", (18) "actuator" or both
+    ilic_law: str = "link"                    # the paper's (13) "link", (18) "actuator" or "both"
     ilic_beta: float = 2.0                    # N m s/rad per iteration, learning law (13) on z
     ilic_lambda: float = 5.0                  # 1/s, z = dq' + Lambda dq
     ilic_beta_n: float = 0.02                 # s per iteration, law (18) on s = dF' + alpha dF
@@ -426,9 +426,14 @@ class _ILIC(_Feedforward):
       reflected actuator mass), the repetitive d_a of (2).
 
     [ASSUMPTION] The load-cell noise enters dF' directly, so the update of n is smoothed over 11
-    samples (33 ms; a "Q-filter", not in the paper) before it is applied."""
+    samples (33 ms; a "Q-filter", not in the paper) before it is applied. The first repetition
+    starts from the unloaded robot (the vertical force and gravity compensation build up): it does
+    not share the initial condition the paper's proof needs (the reset of every iteration), so (18)
+    learns from the second repetition on (learning its start-up transient made the next repetition
+    diverge)."""
 
     SMOOTH = 11
+    LEAD = 1       # samples from a command to the load-cell sample that shows its error
 
     def __init__(self, n: int, beta: float, lam: float, law: str = "both", beta_n: float = 0.02, alpha_n: float = 20.0,
                  period: float = 0.003):
@@ -454,18 +459,20 @@ class _ILIC(_Feedforward):
             dF = np.asarray(F_meas, float) - np.asarray(F_law_prev, float)
             dF_rate = np.zeros(4) if self._dF_prev is None else (dF - self._dF_prev) / self.period
             self._dF_prev = dF
-            self.s[k - 1] = dF_rate + self.alpha_n * dF     # the error of the command sent at k - 1
+            j = k - self.LEAD
+            if j >= 0:
+                self.s[j] = dF_rate + self.alpha_n * dF     # the error of the command sent LEAD periods ago
         return self.nf[k]
 
     def end_iteration(self):
         self.m = self.m - self.beta * self.z
         self.z[:] = 0.0
-        if self.law != "link":
+        if self.law != "link" and self.iteration >= 1:
             w = np.ones(self.SMOOTH) / self.SMOOTH
             upd = np.column_stack([np.convolve(self.s[:, i], w, mode="same") for i in range(4)])
             self.nf = self.nf - self.beta_n * upd
-            self.s[:] = 0.0
-            self._dF_prev = None
+        self.s[:] = 0.0
+        self._dF_prev = None
         self.iteration += 1
 
 

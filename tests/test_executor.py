@@ -202,3 +202,31 @@ def test_variable_uses_the_model_stiffness_table(plan, model):
     w, V = np.linalg.eigh(0.5 * (raw + raw.T))
     top = V[:, -1]
     assert top @ Kv @ top >= min(w[-1], 3.0 * np.max(np.linalg.eigvalsh(pd.K[k]))) - 1e-6
+
+
+def test_ilic_actuator_law_18_learns_a_repetitive_force_deficit():
+    """(18) on the actuator force commands: the actuators deliver the command less a repetitive
+    deficit d(t) one period later; n_k converges to d (the delivered force to the law's force),
+    from the second repetition on (the first is the start-up)."""
+    from robot_interface.executor import _ILIC
+
+    n, dt = 400, 0.003
+    t = np.arange(n) * dt
+    d = np.column_stack([8.0 * np.sin(2 * math.pi * t / (n * dt)) ** 2, 5.0 * np.sin(2 * math.pi * t / (n * dt)),
+                         np.zeros(n), -3.0 * np.ones(n)])
+    il = _ILIC(n, 0.0, 5.0, law="actuator", beta_n=0.02, alpha_n=20.0, period=dt)
+    F_law = np.column_stack([100.0 + 20.0 * np.sin(2 * math.pi * t / (n * dt))] * 4)
+    rms = []
+    for it in range(8):
+        sent, err = None, []
+        for k in range(n):
+            F_meas = F_law[k - 1] + (il.nf[k - 1] if k else 0.0) - d[k - 1] if k else F_law[0]
+            nf = il.actuator_force(k, F_meas, F_law[k - 1] if k else None)
+            il.moment(k, t[k], np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+            if k:
+                err.append(F_meas - F_law[k - 1])
+        il.end_iteration()
+        rms.append(float(np.sqrt(np.mean(np.square(err)))))
+    assert rms[1] == pytest.approx(rms[0])            # nothing learnt from the first repetition
+    assert rms[-1] < 0.2 * rms[1] and all(b < a for a, b in zip(rms[1:], rms[2:]))
+    np.testing.assert_allclose(il.nf[50:-50], d[50:-50], atol=0.5)

@@ -107,3 +107,14 @@ def test_resistive_the_robot_opposes_and_the_patient_works_harder(run):
     assert s["work_J"]["robot_estimate"]["negative"] < 1.5 * s_act["work_J"]["robot_estimate"]["negative"]
     assert s["work_J"]["patient_true"]["positive"] > 1.2 * s_act["work_J"]["patient_true"]["positive"]
     assert s["work_J"]["robot_estimate"]["net"] < 0.0
+
+
+def test_ilic_learns_across_repetitions_of_the_exercise(plan_path, model, tmp_path):
+    """ILIC (seed 001) law (13) over three there-and-back repetitions on the real plant: the
+    tracking error of the TRUE platform orientation falls from repetition to repetition."""
+    s = run_execute(plan_path, tmp_path, "ilic", "passive", iterations=3, model=model, ilic_law="link")
+    assert s["completed"] and s["settings"]["repetition"] == "there and back" and s["settings"]["ilic_law"] == "link"
+    log = dict(np.load(tmp_path / "log.npz"))
+    it = log["iteration"].astype(int)
+    e = [np.sqrt(np.mean(np.sum((log["theta_d"] - log["theta_true"])[it == i] ** 2, axis=1))) for i in range(3)]
+    assert e[2] < e[1] < e[0] and e[2] < 0.6 * e[0], np.degrees(e)

@@ -1,0 +1,49 @@
+"""Thesis 8.4.2 online on the REAL simulated robot: the foot strapped 6 mm anterior and 8 mm
+inferior of where the robot believes its ankle centre is. Without the estimate the robot's forward
+kinematics about the wrong centre cannot reproduce the four lengths (and misjudges the orientation
+by degrees) and the run ends in a safe stop; with the inclinometer + lengths pivot estimate and the
+RLS of the centre the robot finds the centre to ~1 mm, moves its kinematics there and completes the
+plan with better tracking of the true orientation."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from anklerehab.cli import main
+from robot_interface.cli_execute import run_execute
+
+OFFSET_M = (0.0, 0.006, 0.008)
+
+
+@pytest.fixture(scope="module")
+def model():
+    from biomech.model import build_default_model
+    return build_default_model()
+
+
+@pytest.fixture(scope="module")
+def plan_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("plan") / "plan.json"
+    main(["plan", "--from", "0,0", "--to", "12,6", "--duration", "1.0", "--out", str(path)])
+    return path
+
+
+def test_misplaced_ankle_centre_is_identified_online_and_tracking_improves(plan_path, model, tmp_path):
+    common = dict(model=model, ankle_offset_m=OFFSET_M, there_and_back=True, iterations=2)
+    blind = run_execute(plan_path, tmp_path / "blind", "impedance", "passive", **common)
+    found = run_execute(plan_path, tmp_path / "found", "impedance", "passive", estimate_centre=True, **common)
+    # the nominal centre: the kinematics cannot explain the lengths -> safe stop, or degrees of error
+    assert blind["stopped"] or max(blind["max_estimation_error_deg"].values()) > 3.0
+    if blind["stopped"]:
+        assert blind["safety_events"][0]["kind"] == "fk"
+    # the estimated centre: within 1.5 mm of the truth, used by the controller, the run completes
+    est = found["settings"]["centre_estimate"]
+    assert est["samples"] > 100 and est["failures"] == 0
+    np.testing.assert_allclose(est["used_offset_m"], OFFSET_M, atol=1.5e-3)
+    assert found["completed"] and found["safety_events"] == []
+    assert max(found["max_estimation_error_deg"].values()) < 1.5
+    for ax in "xyz":
+        assert found["rms_error_true_deg"][ax] < blind["rms_error_true_deg"][ax]
+    log = dict(np.load(tmp_path / "found" / "log.npz"))
+    # the centre moves smoothly (rate limited), never jumps
+    assert np.max(np.linalg.norm(np.diff(log["centre"], axis=0), axis=1)) <= 0.01 * 0.003 + 1e-12
