@@ -35,13 +35,14 @@ DEFAULT_CAPABILITY = {"passive": 0.0, "assisted": 0.5, "active": 1.0, "resistive
 
 def make_simulated_robot(platform, dynamics, plan: dict, model, plant_config=None, capability: float = 0.0,
                          iterations: int = 1, ankle_offset_m=None, inclinometer: bool = True,
-                         there_and_back: bool = False):
+                         there_and_back: bool = False, involuntary=None):
     """The simulated robot: the coupled Exudyn foot + platform plant (robot_interface.plant), started
     at rest at the plan's first joint angles, behind the robot's embedded 0.75 ms MIMO force loop
     (driver.InnerForceLoopPlant), stepped at the plan's control period; the patient
     (robot_interface.patient) follows the executed plan with ``capability`` (0: relaxed), and the
     platform carries a 40 Hz inclinometer. ``ankle_offset_m``: the true ankle centre minus the
-    robot's nominal one (a misplaced foot)."""
+    robot's nominal one (a misplaced foot); ``involuntary(t, q, qdot)``: a joint moment the patient
+    cannot help (spasm, N m)."""
     from robot_interface.driver import InnerForceLoopPlant, SimulatedRobot
     from robot_interface.executor import executed_joint_trajectory
     from robot_interface.patient import PatientInTheLoop, PatientReference, VoluntaryEffort
@@ -57,7 +58,8 @@ def make_simulated_robot(platform, dynamics, plan: dict, model, plant_config=Non
     loop = InnerForceLoopPlant(plant, platform, control_period=period, q0=q0)
     effort = VoluntaryEffort(capability=float(capability))
     ref = None if effort.relaxed else PatientReference(*executed_joint_trajectory(plan, iterations, there_and_back))
-    patient = PatientInTheLoop(loop, plant, effort, ref, inclinometer_period=0.025 if inclinometer else None)
+    patient = PatientInTheLoop(loop, plant, effort, ref, inclinometer_period=0.025 if inclinometer else None,
+                               involuntary=involuntary)
     return SimulatedRobot(patient, control_period=period)
 
 

@@ -648,7 +648,13 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
     t_meas_prev = None
     step = 0
     for it in range(iterations):
-        for k in range(n):
+        k_run = -1
+        while True:
+            # past the plan's last sample only to finish a safe stop's ramp and hold
+            k_run += 1
+            if k_run >= n and stop is None:
+                break
+            k = min(k_run, n - 1)
             t = t0 + step * pd.period
             driver.wait_until(t)
             m = driver.read_sensors()

@@ -105,12 +105,15 @@ class PatientInTheLoop:
     thesis 8.4.2, noise uniform +-``inclinometer_noise_rad``) to the measurements.
 
     ``coupled``: the CoupledPlant inside (its ``foot`` gets the torque, its ``model`` the kinematics).
+    ``involuntary(t, q, qdot) -> (2,)``: an extra joint moment the patient cannot help (a spasm),
+    added to the voluntary one and logged with it.
     """
 
     def __init__(self, plant, coupled, effort: VoluntaryEffort, reference: Optional[Callable] = None,
                  inclinometer_period: float | None = 0.025, inclinometer_noise_rad: float = math.radians(0.05),
-                 seed: int = 0):
+                 seed: int = 0, involuntary: Optional[Callable] = None):
         self.plant, self.coupled, self.effort = plant, coupled, effort
+        self.involuntary = involuntary
         if reference is None and not effort.relaxed:
             raise AnkleRehabError("PatientInTheLoop: an active patient (capability > 0) needs a reference q_d(t)")
         self.reference = reference
@@ -126,6 +129,7 @@ class PatientInTheLoop:
         Q_int = model.f_static(q, p)[2]
         self._f = ca.Function("patient_kinematics", [q], [H, J_E, Q_int])
         self.tau_v = np.zeros(2)
+        self._tau_vol = np.zeros(2)
         self._I = np.zeros(2)
         self._q_prev = None
         self._qdot = np.zeros(2)
@@ -139,6 +143,7 @@ class PatientInTheLoop:
     def reset(self, *args, **kw):
         out = self.plant.reset(*args, **kw)
         self.tau_v = np.zeros(2)
+        self._tau_vol = np.zeros(2)
         self._I = np.zeros(2)
         self._q_prev, self._qdot = None, np.zeros(2)
         self._next_incl = 0.0
@@ -155,10 +160,14 @@ class PatientInTheLoop:
     # ---- the patient ---------------------------------------------------------------------------
     def _apply_voluntary(self, meas) -> None:
         e = self.effort
-        if e.relaxed or meas is None:
+        if (e.relaxed and self.involuntary is None) or meas is None:
             return
         q = np.asarray(meas["foot_q"], float)
         t = float(meas["time"])
+        if e.relaxed:
+            self.tau_v = np.asarray(self.involuntary(t, q, self._qdot), float).reshape(2)
+            self._apply(q, self.tau_v)
+            return
         q_d, qd_d = self.reference(t)
         H, _, Q_int = (np.asarray(v, float) for v in self._f(q))
         err = q_d - q
@@ -169,9 +178,16 @@ class PatientInTheLoop:
         c = e.capability
         target = np.clip(c * intent, -c * np.asarray(e.mvc_negative), c * np.asarray(e.mvc_positive))
         a = math.exp(-self.control_period / e.activation_time)
-        self.tau_v = a * self.tau_v + (1.0 - a) * target
-        # minimum-norm torque on the foot with H^T M = tau_v
-        M = H @ np.linalg.solve(H.T @ H, self.tau_v)
+        self._tau_vol = a * self._tau_vol + (1.0 - a) * target
+        extra = 0.0 if self.involuntary is None else np.asarray(self.involuntary(t, q, self._qdot), float).reshape(2)
+        self.tau_v = self._tau_vol + extra
+        self._apply(q, self.tau_v, H)
+
+    def _apply(self, q, tau, H=None) -> None:
+        """The minimum-norm torque on the foot with H_as^T M = tau."""
+        if H is None:
+            H = np.asarray(self._f(q)[0], float)
+        M = H @ np.linalg.solve(H.T @ H, tau)
         self.coupled.foot.set_wrench(np.r_[0.0, 0.0, 0.0, M])
 
     def _augment(self, meas, new_sample: bool):

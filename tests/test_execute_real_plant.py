@@ -2,7 +2,9 @@
 impedance controller in passive mode on the coupled Exudyn foot + platform plant (behind the robot's
 0.75 ms MIMO force loop), and a sensor dropout on the same plant giving a logged safe stop.
 
-The plant's step() restarts the solver every 0.75 ms, so the plan is short (1 s, 6 deg / 3 deg)."""
+The other faults of the issue on the same plant: a stuck length sensor, ten times the sensor noise,
+actuator saturation, 20 ms of latency, a 30 N m spasm against the motion (the simulated patient's
+involuntary moment) and a plan outside the envelope. The plan is short (1 s, 6 deg / 3 deg)."""
 from __future__ import annotations
 
 import json
@@ -32,11 +34,11 @@ def plan_path(tmp_path_factory):
 class Recorder:
     """robot_factory for run_execute that keeps the driver, so the test can read the TRUE plant."""
 
-    def __init__(self, faults=None):
-        self.faults, self.driver = faults, None
+    def __init__(self, faults=None, **extra):
+        self.faults, self.driver, self.extra = faults, None, extra
 
     def __call__(self, platform, dynamics, plan, model, **kw):
-        self.driver = make_simulated_robot(platform, dynamics, plan, model, **kw)
+        self.driver = make_simulated_robot(platform, dynamics, plan, model, **{**kw, **self.extra})
         return FaultInjectingDriver(self.driver, self.faults) if self.faults is not None else self.driver
 
 
@@ -96,3 +98,82 @@ def test_sensor_dropout_is_a_logged_safe_stop_on_the_coupled_plant(plan_path, mo
     drift = np.degrees(np.abs(log["theta_true"][-1] - log["theta_true"][stop[0]]))
     assert np.all(drift < 5.0), drift
     assert json.loads((tmp_path / "summary.json").read_text())["safety_events"][0]["kind"] == "timeout"
+
+
+def run_fault(plan_path, model, tmp_path, faults=None, **extra):
+    rec = Recorder(faults if faults is not None else FaultSpec(), **extra)
+    s = run_execute(plan_path, tmp_path, "impedance", "passive", model=model, robot_factory=rec)
+    log = dict(np.load(tmp_path / "log.npz"))
+    check_true_plant_within_limits(rec, log)
+    # never a jump in the command; events carry time, kind and reason
+    assert np.max(np.abs(np.diff(log["F_cmd"], axis=0))) <= 20000.0 * 0.003 + 1e-9
+    for ev in s["safety_events"]:
+        assert set(ev) == {"time", "kind", "reason"} and ev["reason"]
+    return s, log
+
+
+def assert_safe_stop(s, log, kinds):
+    assert s["stopped"] and not s["completed"]
+    assert s["safety_events"][0]["kind"] in kinds, s["safety_events"]
+    stop = np.flatnonzero(log["stopping"])
+    assert stop.size * 0.003 >= 0.5 + 0.3 - 0.01                     # ramp + hold run and logged
+    assert np.linalg.norm(log["F_cmd"][-1]) > 50.0                   # the hold still carries the foot
+
+
+def test_stuck_length_sensor_on_the_coupled_plant(plan_path, model, tmp_path):
+    s, log = run_fault(plan_path, model, tmp_path, FaultSpec(stuck=(0.3, "lengths", 2)))
+    assert_safe_stop(s, log, {"stuck"})
+    assert "actuator 3" in s["safety_events"][0]["reason"] and s["safety_events"][0]["time"] > 0.3
+
+
+def test_ten_times_the_noise_is_survived_on_the_coupled_plant(plan_path, model, tmp_path):
+    s, log = run_fault(plan_path, model, tmp_path, FaultSpec(noise_scale=10.0, seed=3))
+    assert s["completed"] and s["safety_events"] == [], s["safety_events"]
+    assert max(s["rms_error_true_deg"].values()) < 3.0
+
+
+def test_actuator_saturation_stops_safely_on_the_coupled_plant(plan_path, model, tmp_path):
+    s, log = run_fault(plan_path, model, tmp_path, FaultSpec(saturation_N=20.0))
+    assert_safe_stop(s, log, {"saturation"})
+    # detected once the actuators have failed to deliver the command by > 30 N for 0.1 s (the
+    # commands are clipped to 20 N before the inner force loop; the load cells also carry the rods'
+    # weight and inertia, so they read up to ~40 N)
+    t_ev = s["safety_events"][0]["time"]
+    before = (log["t"] > t_ev - 0.1 + 0.004) & (log["t"] <= t_ev)
+    miss = np.max(np.abs(log["F_meas"][1:] - log["F_cmd"][:-1]), axis=1)
+    assert np.all(miss[before[1:]] > 30.0)
+
+
+def test_20_ms_latency_is_survived_on_the_coupled_plant(plan_path, model, tmp_path):
+    s, log = run_fault(plan_path, model, tmp_path, FaultSpec(latency=0.020))
+    assert s["completed"] and s["safety_events"] == [], s["safety_events"]
+    lag = log["t"] - log["t_meas"]
+    assert np.max(lag[10:]) == pytest.approx(0.021, abs=0.0015)
+    assert max(s["rms_error_true_deg"].values()) < 3.0
+
+
+def test_spasm_against_the_motion_stops_compliantly_on_the_coupled_plant(plan_path, model, tmp_path):
+    def spasm(t, q, qdot):          # 30 N m into dorsiflexion while the plan plantarflexes
+        return np.array([-30.0, 0.0]) if t >= 0.4 else np.zeros(2)
+    s, log = run_fault(plan_path, model, tmp_path, involuntary=spasm)
+    assert_safe_stop(s, log, {"tracking", "moment", "range", "velocity"})
+    assert s["safety_events"][0]["time"] >= 0.4
+    assert np.min(log["patient_moment_true"][:, 0]) == pytest.approx(-30.0)
+    # the stiffness ramps down smoothly to the compliant hold (no step), the foot is let go of
+    k = log["K_diag"][log["stopping"].astype(bool), 0]
+    assert k[-1] < 0.5 * k[0] and np.max(np.abs(np.diff(k))) < 0.1 * k[0]
+
+
+def test_plan_outside_the_envelope_never_moves_the_coupled_plant(model, tmp_path):
+    from optimize import plan as P
+    from robot_interface.executor import PlanOutsideEnvelope
+    from test_executor import make_plan
+
+    path = tmp_path / "fast.json"
+    P.save_plan(make_plan(model, duration=0.6, amp=(0.3, 0.1)), path)   # far faster than the actuators
+    rec = Recorder()
+    with pytest.raises(PlanOutsideEnvelope, match="refused before any motion"):
+        run_execute(path, tmp_path / "out", "impedance", "passive", model=model, robot_factory=rec)
+    assert rec.driver.steps == 0 and np.all(rec.driver._cmd == 0)
+    assert rec.driver.plant.plant.plant.time == 0.0                     # the coupled plant never stepped
+    assert not (tmp_path / "out" / "summary.json").exists()
