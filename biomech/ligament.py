@@ -92,16 +92,35 @@ def eps_crit(A, B, F_thres=F_THRES_DEFAULT):
     return ca.log(F_thres / A + 1.0) / B
 
 
-@casadi_law()
-def elastic_force(eps, A, B, F_thres=F_THRES_DEFAULT):
+def _check_smoothing(smoothing) -> float:
+    w = float(smoothing)
+    if not (w >= 0.0 and np.isfinite(w)):
+        raise ValueError(f"ligament law: smoothing = {smoothing!r}; allowed a finite strain width >= 0")
+    return w
+
+
+@casadi_law("smoothing")
+def elastic_force(eps, A, B, F_thres=F_THRES_DEFAULT, smoothing=0.0):
     """(5.2) tension-only exponential force-strain law with a C1 linear cap above eps_crit [N].
 
     0 for eps < 0; A (e^{B eps} - 1) up to eps_crit; F_thres + B (F_thres + A)(eps - eps_crit) above.
     The exp argument is clamped to [0, eps_crit] so that the unused branch of ``if_else`` can never
     overflow to inf/NaN (CasADi evaluates both branches, also in derivatives); the clamp at 0 also
     gives the zero branch for eps < 0.
+
+    ``smoothing`` = w > 0 [for optimisation only, not the thesis law]: the slack/taut switch max(eps, 0)
+    becomes the smooth 0.5 (eps + sqrt(eps^2 + w^2)) (as biorbd/PredSim do), so the law is C-infinity at
+    eps = 0: Newton-type solvers otherwise jump back and forth across the kink (the slope A B on one
+    side, 0 on the other). It adds at most A (e^{B w / 2} - 1) ~ A B w / 2 near eps = 0 and vanishes
+    like w^2 / (4 |eps|) away from it. w = 0 (default) is the exact law above.
     """
+    w = _check_smoothing(smoothing)
     ec = eps_crit.builder(A, B, F_thres)
+    if w > 0:
+        e_pos = 0.5 * (eps + ca.sqrt(eps * eps + w * w))
+        f_exp = A * (ca.exp(B * ca.fmin(e_pos, ec)) - 1.0)
+        f_lin = F_thres + B * (F_thres + A) * (e_pos - ec)
+        return ca.if_else(e_pos >= ec, f_lin, f_exp)
     # if_else for the lower clamp: at eps = 0 the derivative is the eps >= 0 branch's A*B of (5.1)
     # (casadi.fmax would give half of it at the tie). fmin's tie at ec is never selected.
     e_exp = ca.fmin(ca.if_else(eps >= 0, eps, 0.0), ec)
@@ -110,9 +129,9 @@ def elastic_force(eps, A, B, F_thres=F_THRES_DEFAULT):
     return ca.if_else(eps >= ec, f_lin, f_exp)
 
 
-@casadi_law("mode")
+@casadi_law("mode", "smoothing")
 def steady_state_tension(eps, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT,
-                         mode="lambda1"):
+                         mode="lambda1", smoothing=0.0):
     """Steady-state ("ignoring the dynamic components") ligament tension [N].
 
     mode="lambda1" (default): f1 = lambda1 F_lig(eps), the relaxed force of the one-state model.
@@ -120,42 +139,42 @@ def steady_state_tension(eps, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEF
     one Sec. 6.2/6.3/Ch. 9 used; record the mode with results.]
     """
     if mode == "lambda1":
-        return lambda1 * elastic_force.builder(eps, A, B, F_thres)
+        return lambda1 * elastic_force.builder(eps, A, B, F_thres, smoothing)
     if mode == "full":
-        return elastic_force.builder(eps, A, B, F_thres)
+        return elastic_force.builder(eps, A, B, F_thres, smoothing)
     raise ValueError(f"steady_state_tension: mode={mode!r}; allowed 'lambda1' or 'full'")
 
 
 # --------------------------------------------------------------------------------------------------
 # one-state viscoelastic model (5.4)-(5.8)
 # --------------------------------------------------------------------------------------------------
-@casadi_law()
-def parallel_spring_force(delta1, l0, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT):
+@casadi_law("smoothing")
+def parallel_spring_force(delta1, l0, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT, smoothing=0.0):
     """(5.7) f1(delta1) = lambda1 F_lig(delta1 / l0); delta1 = l - l0 [m]."""
-    return lambda1 * elastic_force.builder(delta1 / l0, A, B, F_thres)
+    return lambda1 * elastic_force.builder(delta1 / l0, A, B, F_thres, smoothing)
 
 
-@casadi_law()
-def serial_spring_force(delta2, l0, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT):
+@casadi_law("smoothing")
+def serial_spring_force(delta2, l0, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT, smoothing=0.0):
     """(5.8) f2(delta2) = (1 - lambda1) F_lig(delta2 / l0) (lambda2 = 1 - lambda1)."""
-    return (1.0 - lambda1) * elastic_force.builder(delta2 / l0, A, B, F_thres)
+    return (1.0 - lambda1) * elastic_force.builder(delta2 / l0, A, B, F_thres, smoothing)
 
 
-@casadi_law()
-def viscoelastic_force(delta1, delta2, l0, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT):
+@casadi_law("smoothing")
+def viscoelastic_force(delta1, delta2, l0, A, B, lambda1=LAMBDA1_DEFAULT, F_thres=F_THRES_DEFAULT, smoothing=0.0):
     """(5.4) total ligament force f_tot = f1(delta1) + f2(delta2) [N].
 
     delta1 = l - l0 (current path length minus rest length), delta2 = the state (serial spring
     elongation). A fast stretch from rest (delta2 = delta1) gives F_lig(eps) (5.2); after relaxation
     (delta2 -> 0) it gives lambda1 F_lig(eps).
     """
-    return (parallel_spring_force.builder(delta1, l0, A, B, lambda1, F_thres)
-            + serial_spring_force.builder(delta2, l0, A, B, lambda1, F_thres))
+    return (parallel_spring_force.builder(delta1, l0, A, B, lambda1, F_thres, smoothing)
+            + serial_spring_force.builder(delta2, l0, A, B, lambda1, F_thres, smoothing))
 
 
-@casadi_law("symmetric")
+@casadi_law("symmetric", "smoothing")
 def delta2_rate(delta1_rate, delta2, l0, A, B, lambda1, c2, F_thres=F_THRES_DEFAULT,
-                symmetric=False):
+                symmetric=False, smoothing=0.0):
     """(5.6) state equation d(delta2)/dt = d(delta1)/dt - f2(delta2) / c2 [m/s].
 
     As printed (symmetric=False): f2 = 0 for delta2 < 0, so a negative delta2 (left after the
@@ -166,9 +185,9 @@ def delta2_rate(delta1_rate, delta2, l0, A, B, lambda1, c2, F_thres=F_THRES_DEFA
     delta2 too, with the odd extension -f2(-delta2) of the serial spring in the damper term only
     (the force (5.4) stays tension-only). Same time constant near delta2 = 0 from both sides.
     """
-    f2 = serial_spring_force.builder(delta2, l0, A, B, lambda1, F_thres)
+    f2 = serial_spring_force.builder(delta2, l0, A, B, lambda1, F_thres, smoothing)
     if symmetric:
-        f2 = f2 - serial_spring_force.builder(-delta2, l0, A, B, lambda1, F_thres)
+        f2 = f2 - serial_spring_force.builder(-delta2, l0, A, B, lambda1, F_thres, smoothing)
     return delta1_rate - f2 / c2
 
 

@@ -123,6 +123,8 @@ class AnkleModel:
     lambda1: np.ndarray = field(default=None, repr=False)
     relaxation_time: np.ndarray = field(default=None, repr=False)
     muscle_vmax: np.ndarray = field(default=None, repr=False)  # optimal lengths per second
+    ligament_smoothing: float = 0.0  # strain width of the smooth slack/taut switch; 0: the exact law
+    dissipative: bool = True
     f_lengths: ca.Function = field(default=None, repr=False)
     f_moment_arms: ca.Function = field(default=None, repr=False)
     f_static: ca.Function = field(default=None, repr=False)
@@ -206,6 +208,24 @@ class AnkleModel:
         l_ce = np.asarray(self.f_static_lce(q, p)).reshape(-1)
         return np.concatenate([np.asarray(q, float), [0.0, 0.0], np.zeros(self.n_lig), l_ce])
 
+    def with_ligament_smoothing(self, width: float) -> "AnkleModel":
+        """The same model (data, parameters, axes) with its Functions rebuilt by the one definition
+        (_build_functions) with ``ligament.elastic_force``'s smooth slack/taut switch of strain width
+        ``width`` (0: the exact law). For gradient-based optimal control."""
+        width = float(width)
+        if width == self.ligament_smoothing:
+            return self
+        from dataclasses import replace  # noqa: PLC0415
+        from types import SimpleNamespace  # noqa: PLC0415
+
+        inertia = SimpleNamespace(mass_kg=self.foot_mass, com_G=self.foot_com_G0, inertia_com_G=self.foot_inertia_G0)
+        lig = [pth for pth in self.paths if pth.kind == "ligament"]
+        mus = [pth for pth in self.paths if pth.kind == "muscle"]
+        functions = _build_functions(self.axes, lig, mus, self.p_nominal.size, self.lambda1, self.relaxation_time,
+                                     self.muscle_vmax, self.x_E0, inertia, self.gravity_G, self.constants,
+                                     self.dissipative, width)
+        return replace(self, ligament_smoothing=width, **functions)
+
 
 def _body_point(axes: kinematics.BiaxialAxes, body: str, q, p_G0):
     """Current position in G of a point fixed to ``body`` whose neutral position is ``p_G0``."""
@@ -223,7 +243,8 @@ def _path_length(segments) -> ca.SX:
 
 
 def build_model(anatomy, attachments, constants: ModelConstants | None = None, *, side: str = "right",
-                gravity_G=None, dissipative: bool = True, axes: kinematics.BiaxialAxes | None = None) -> AnkleModel:
+                gravity_G=None, dissipative: bool = True, axes: kinematics.BiaxialAxes | None = None,
+                ligament_smoothing: float = 0.0) -> AnkleModel:
     """Assemble the model from an anatomy (geometry.anatomy) and attachment data (geometry.attachments).
 
     ``axes`` replaces the anatomy's joint axes, e.g. ``BiaxialAxes.from_tilts(rho, x_A, x_S)`` (the Ch 4
@@ -231,6 +252,10 @@ def build_model(anatomy, attachments, constants: ModelConstants | None = None, *
 
     ``dissipative=False`` gives a conservative variant for energy checks: ligaments purely elastic
     (F_lig, no viscoelastic state change) and no muscle forces; the state layout is unchanged.
+
+    ``ligament_smoothing`` > 0 (a strain width, e.g. 1e-3) builds every ligament expression with the
+    smooth slack/taut switch of ``ligament.elastic_force``: for gradient-based optimal control only;
+    check its results with the exact model (0, the default).
     """
     constants = constants or load_model_constants()
     if axes is None:
@@ -295,7 +320,7 @@ def build_model(anatomy, attachments, constants: ModelConstants | None = None, *
     vmax = np.asarray(vmax, float)
 
     functions = _build_functions(axes, lig_paths, mus_paths, p_nominal.size, lam1, tau, vmax, x_E0,
-                                 inertia, gravity, constants, dissipative)
+                                 inertia, gravity, constants, dissipative, float(ligament_smoothing))
     return AnkleModel(
         side=side,
         ligament_names=tuple(p.name for p in lig_paths),
@@ -315,6 +340,8 @@ def build_model(anatomy, attachments, constants: ModelConstants | None = None, *
         lambda1=lam1,
         relaxation_time=tau,
         muscle_vmax=vmax,
+        ligament_smoothing=float(ligament_smoothing),
+        dissipative=bool(dissipative),
         **functions,
     )
 
@@ -361,7 +388,7 @@ def _split_params(p, n_lig: int, n_mus: int):
 
 
 def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, inertia, gravity, constants,
-                     dissipative=True):
+                     dissipative=True, smoothing=0.0):
     n_lig, n_mus = len(lig_paths), len(mus_paths)
     SX = ca.SX
     q = SX.sym("q", 2)
@@ -394,7 +421,8 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
     for k in range(n_lig):
         l0, A, B = lig_p[k][0], lig_p[k][1], lig_p[k][2]
         eps = (L_lig[k] - l0) / l0
-        t_lig_static.append(ligament.steady_state_tension(eps, A, B, float(lam1[k]), F_cap, mode=constants.steady_state))
+        t_lig_static.append(ligament.steady_state_tension(eps, A, B, float(lam1[k]), F_cap, mode=constants.steady_state,
+                                                     smoothing=smoothing))
     f_mus_passive, lce_static = [], []
     for m in range(n_mus):
         F_max, l_ts, l_opt, penn = (mus_p[m][i] for i in range(4))
@@ -470,10 +498,11 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
         c2 = ligament.c2_from_relaxation_time(float(tau[k]), l0, A, B, lam, constants.relaxation_reference_strain)
         delta1 = L_lig[k] - l0
         if dissipative:
-            f_lig.append(ligament.viscoelastic_force(delta1, delta2[k], l0, A, B, lam, F_cap))
-            delta2_dot.append(ligament.delta2_rate(Ldot_lig[k], delta2[k], l0, A, B, lam, c2, F_cap))
+            f_lig.append(ligament.viscoelastic_force(delta1, delta2[k], l0, A, B, lam, F_cap, smoothing=smoothing))
+            delta2_dot.append(ligament.delta2_rate(Ldot_lig[k], delta2[k], l0, A, B, lam, c2, F_cap,
+                                                   smoothing=smoothing))
         else:
-            f_lig.append(ligament.elastic_force(delta1 / l0, A, B, F_cap))
+            f_lig.append(ligament.elastic_force(delta1 / l0, A, B, F_cap, smoothing=smoothing))
             delta2_dot.append(SX(0))
     f_mus, lce_dot = [], []
     for m in range(n_mus):
@@ -529,7 +558,8 @@ def _build_functions(axes, lig_paths, mus_paths, n_p, lam1, tau, vmax, x_E0, ine
 
 @lru_cache(maxsize=8)
 def build_default_model(side: str = "right", knee_angle_deg: float | None = None,
-                        gravity_G: tuple[float, float, float] | None = None) -> AnkleModel:
+                        gravity_G: tuple[float, float, float] | None = None,
+                        ligament_smoothing: float = 0.0) -> AnkleModel:
     """The default model: myo-sim anatomy, data/attachments.yaml, data/model.yaml."""
     from geometry.anatomy import load_default_anatomy
     from geometry.attachments import load_attachments
@@ -538,4 +568,5 @@ def build_default_model(side: str = "right", knee_angle_deg: float | None = None
     knee = constants.knee_angle if knee_angle_deg is None else float(np.deg2rad(knee_angle_deg))
     anatomy = load_default_anatomy(side=side, knee_angle=knee)
     attachments = load_attachments()
-    return build_model(anatomy, attachments, constants, side=side, gravity_G=gravity_G)
+    return build_model(anatomy, attachments, constants, side=side, gravity_G=gravity_G,
+                       ligament_smoothing=ligament_smoothing)

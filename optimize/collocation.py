@@ -175,6 +175,11 @@ class CollocationSettings:
     max_iter: int = 300
     expand: bool = False  # measured on the default model: expand=True builds far longer than it saves
     force_scale_N: float = 100.0  # actuator forces are optimised in these units
+    # strain width of the smooth slack/taut switch of the ligament law inside the NLP (biomech.ligament.
+    # elastic_force): with the exact law (0) Ipopt cycles at the kink where a ligament or its serial
+    # spring passes zero strain (N = 100, (0,0) -> (20,10) deg: Maximum_Iterations). Results carry the
+    # exact-law re-evaluation in stats["exact_law"].
+    ligament_smoothing: float = 3e-3
 
     def __post_init__(self):
         if self.scheme not in SCHEMES:
@@ -183,6 +188,8 @@ class CollocationSettings:
             raise AnkleRehabError(f"n_intervals = {self.n_intervals!r}: need an integer >= 4")
         if not self.force_scale_N > 0:
             raise AnkleRehabError(f"force_scale_N = {self.force_scale_N!r}: must be positive")
+        if not (isinstance(self.ligament_smoothing, (int, float)) and 0 <= self.ligament_smoothing <= 0.05):
+            raise AnkleRehabError(f"ligament_smoothing = {self.ligament_smoothing!r}: allowed strain width [0, 0.05]")
 
 
 @dataclass(frozen=True)
@@ -251,16 +258,68 @@ def _min_jerk(exercise, N: int, T: float):
     return q, qd, qdd
 
 
+_SMOOTHED: dict = {}
+
+
+def smoothed_model(model, width: float):
+    """``model`` with the smooth ligament law of strain width ``width`` (biomech.model.AnkleModel.
+    with_ligament_smoothing), built once per model. Models without that method (stand-ins with a
+    smooth law of their own) are used as they are."""
+    if not width or not hasattr(model, "with_ligament_smoothing"):
+        return model
+    key = (id(model), float(width))
+    hit = _SMOOTHED.get(key)
+    if hit is None or hit[0] is not model:  # the model is kept alive in the entry, so ids stay unique
+        hit = _SMOOTHED[key] = (model, model.with_ligament_smoothing(width))
+    return hit[1]
+
+
+def _node_functions(model, f_plat, nx: int, n_d: int, n_w: int, check_only: bool = False):
+    """The per-node SX functions of one model: 'node' (x, F, p, w) -> (ẋ, cost integrand, f_lig,
+    actuator lengths), 'dyn' (x, F, p) -> ẋ, 'moment' (x, F) -> robot moment, 'forces_for'
+    (x, q̈, p) -> the minimum-norm actuator forces that give q̈ (ẋ is affine in F). ``check_only``:
+    one function (x, F, q̈_des, p, w) -> (ẋ, integrand, f_lig, minimum-norm force change to q̈_des)."""
+    from biomech.kinematics import euler_xyz_from_R  # noqa: PLC0415  (one definition)
+
+    n_lig = len(model.ligament_names)
+    xs = ca.SX.sym("x", nx)
+    F = ca.SX.sym("F", int(f_plat.size1_out(0)))
+    w = ca.SX.sym("w", n_w)
+    p = ca.SX.sym("p", len(model.p_nominal))
+    qs = xs[0:2]
+    L, Jw = f_plat(euler_xyz_from_R(model.f_foot_rotation(qs)))
+    moment = ca.mtimes(ca.transpose(Jw), F)
+    x_model = xs if n_d else ca.vertcat(xs, ca.DM.zeros(n_lig))  # δ2 = 0: relaxed ligaments
+    xdot_m, f_lig, f_mus = model.f_rhs_passive(x_model, ca.vertcat(ca.DM.zeros(3), moment), p)
+    xdot = xdot_m[0:nx]
+    _, _, _, _, M_a, M_s = model.f_static(qs, p)
+    integrand = ca.dot(w, ca.vertcat(f_lig**2, f_mus**2, ca.sumsqr(M_a), ca.sumsqr(M_s)))
+    opts = {"cse": True}  # the dynamics and the statics share the element geometry
+    qdd_des = ca.SX.sym("qdd", 2)
+    B = ca.jacobian(xdot[2:4], F)
+    r = qdd_des - ca.substitute(xdot[2:4], F, ca.DM.zeros(F.numel()))
+    if check_only:  # what the exact-law check needs, in one function: + the force change giving q̈_des
+        return ca.Function("check", [xs, F, qdd_des, p, w],
+                           [xdot, integrand, f_lig, ca.mtimes(B.T, ca.solve(ca.mtimes(B, B.T), qdd_des - xdot[2:4]))], opts)
+    return {"node": ca.Function("node", [xs, F, p, w], [xdot, integrand, f_lig, L], opts),
+            "dyn": ca.Function("dyn", [xs, F, p], [xdot], opts),
+            "moment": ca.Function("robot_moment", [xs, F], [moment]),
+            "forces_for": ca.Function("forces_for", [xs, qdd_des, p],
+                                      [ca.mtimes(B.T, ca.solve(ca.mtimes(B, B.T), r))], opts)}
+
+
 class CollocationProblem:
     """A collocation NLP for one exercise structure (number and timing of waypoints, cyclic or not,
     hold), built once; ``solve`` re-solves for new waypoint values, limits, weights and model
     parameters, warm-started from the previous solution."""
 
     def __init__(self, model, platform, exercise: Exercise, settings: CollocationSettings = CollocationSettings()):
-        from biomech.kinematics import euler_xyz_from_R  # noqa: PLC0415  (one definition)
-
-        self.model, self.platform, self.exercise, self.settings = model, platform, exercise, settings
         s = settings
+        # the NLP sees the smooth ligament law (see CollocationSettings.ligament_smoothing); results are
+        # re-evaluated with the exact one (CollocationResult.stats["exact_law"])
+        self.model_exact = model
+        model = smoothed_model(model, s.ligament_smoothing)
+        self.model, self.platform, self.exercise, self.settings = model, platform, exercise, settings
         N = s.n_intervals
         n_lig = len(model.ligament_names)
         f_rhs = model.f_rhs_passive  # (x = [q, q̇, δ2], w_ext, p) -> (ẋ, f_lig, f_mus)
@@ -277,28 +336,10 @@ class CollocationProblem:
         fs = float(s.force_scale_N)
 
         # one SX function per node: dynamics, cost integrand, ligament forces, actuator lengths
-        xs = ca.SX.sym("x", nx)
-        F = ca.SX.sym("F", n_F)
-        w = ca.SX.sym("w", len(self.names))
-        p = ca.SX.sym("p", len(model.p_nominal))
-        qs = xs[0:2]
-        L, Jw = f_plat(euler_xyz_from_R(model.f_foot_rotation(qs)))
-        moment = ca.mtimes(ca.transpose(Jw), F)
-        x_model = xs if n_d else ca.vertcat(xs, ca.DM.zeros(n_lig))  # δ2 = 0: relaxed ligaments
-        xdot_m, f_lig, f_mus = f_rhs(x_model, ca.vertcat(ca.DM.zeros(3), moment), p)
-        xdot = xdot_m[0:nx]
-        _, _, _, _, M_a, M_s = model.f_static(qs, p)
-        integrand = ca.dot(w, ca.vertcat(f_lig**2, f_mus**2, ca.sumsqr(M_a), ca.sumsqr(M_s)))
-        opts = {"cse": True}  # the dynamics and the statics share the element geometry
-        self.f_node = ca.Function("node", [xs, F, p, w], [xdot, integrand, f_lig, L], opts)
-        self.f_dyn = ca.Function("dyn", [xs, F, p], [xdot], opts)
-        self.f_moment = ca.Function("robot_moment", [xs, F], [moment])
-        # forces that make the model follow a given q̈ (ẋ is affine in F): minimum-norm solution
-        qdd_des = ca.SX.sym("qdd", 2)
-        B = ca.jacobian(xdot[2:4], F)
-        r = qdd_des - ca.substitute(xdot[2:4], F, ca.DM.zeros(n_F))
-        self.f_forces_for = ca.Function("forces_for", [xs, qdd_des, p],
-                                        [ca.mtimes(B.T, ca.solve(ca.mtimes(B, B.T), r))], opts)
+        fun = _node_functions(model, f_plat, nx, n_d, len(self.names))
+        self.f_node, self.f_dyn, self.f_moment, self.f_forces_for = \
+            fun["node"], fun["dyn"], fun["moment"], fun["forces_for"]
+        self._exact_args = (f_plat, nx, n_d, len(self.names))
 
         opti = ca.Opti()
         self.opti = opti
@@ -334,68 +375,93 @@ class CollocationProblem:
         Y = Ys * ca.repmat(ca.DM(self._sy), 1, N + 1)
         self.Ys = Ys
         Xdot, c_node, t_node, L_node = Y[0:nx, :], Y[nx, :], Y[nx + 1:nx + 1 + n_lig, :], Y[nx + 1 + n_lig:, :]
-        self._lift_later = [(self._scaled(self.f_node, ny), ca.vertcat(Xs, Us), Ys,
+        g_node = self._scaled(self.f_node, ny)
+        self._lift_later = [(g_node, ca.vertcat(Xs, Us), Ys,
                              [ca.repmat(P, 1, N + 1), ca.repmat(Wt, 1, N + 1)])]
         inv_sx = ca.repmat(ca.DM(1 / self._sx), 1, N)  # defects in the variables' units
+        acc = Xdot[2:4, :]
         if s.scheme == "trapezoidal":
             self.defects = (X[:, 1:] - X[:, :-1] - h / 2 * (Xdot[:, 1:] + Xdot[:, :-1])) * inv_sx
             opti.subject_to(self.defects == 0)
+            quad = lambda row, _mid=None: h * (ca.sum2(row) - (row[:, 0] + row[:, -1]) / 2)  # noqa: E731
+            acc_seq, h_seq = acc, h
+            X_pts, L_pts, t_pts, U_pts = X, L_node, t_node, Us
         else:
+            # Midpoints carry the full node output (dynamics, integrand, tensions, lengths): the cost is
+            # Simpson's rule and every path limit holds at the midpoints too. With the model and the
+            # limits at the nodes only, the optimum hides its motion between the nodes (seen: node
+            # velocities at the limit, alternating sign, and a third of the trapezoidal cost).
             Xms = opti.variable(nx, N)
             Ums = opti.variable(n_F, N)
             Xm, Um = Xms * ca.repmat(ca.DM(self._sx), 1, N), fs * Ums
             self.Xms, self.Ums, self.Xm, self.Um = Xms, Ums, Xm, Um
-            Yms = opti.variable(nx, N)
+            Yms = opti.variable(ny, N)
             self.Yms = Yms
-            Xmdot = Yms * ca.repmat(ca.DM(self._sy[:nx]), 1, N)
-            self._lift_later.append((self._scaled(self.f_dyn, nx), ca.vertcat(Xms, Ums), Yms, [ca.repmat(P, 1, N)]))
+            Ym = Yms * ca.repmat(ca.DM(self._sy), 1, N)
+            Xmdot, c_mid = Ym[0:nx, :], Ym[nx, :]
+            self._lift_later.append((g_node, ca.vertcat(Xms, Ums), Yms,
+                                     [ca.repmat(P, 1, N), ca.repmat(Wt, 1, N)]))
             self.defects = ca.vertcat(
                 (Xm - (X[:, 1:] + X[:, :-1]) / 2 - h / 8 * (Xdot[:, :-1] - Xdot[:, 1:])) * inv_sx,
                 (X[:, 1:] - X[:, :-1] - h / 6 * (Xdot[:, :-1] + 4 * Xmdot + Xdot[:, 1:])) * inv_sx)
             opti.subject_to(self.defects == 0)
-            opti.subject_to(opti.bounded(-F_max / fs, ca.vec(Ums), F_max / fs))
-
-        acc = Xdot[2:4, :]
-        jerk = (acc[:, 1:] - acc[:, :-1]) / h
-        trap = lambda row: h * (ca.sum2(row) - (row[:, 0] + row[:, -1]) / 2)  # noqa: E731
-        cost = trap(c_node) + s.weight_jerk * h * ca.sumsqr(jerk) + s.weight_force * trap(ca.sum1(U**2))
+            quad = lambda row, mid: h / 6 * (ca.sum2(row[:, :-1] + row[:, 1:]) + 4 * ca.sum2(mid))  # noqa: E731
+            acc_m = Xmdot[2:4, :]
+            acc_seq = ca.horzcat(*[c for k in range(N) for c in (acc[:, k], acc_m[:, k])], acc[:, N])
+            h_seq = h / 2
+            X_pts, L_pts = ca.horzcat(X, Xm), ca.horzcat(L_node, Ym[nx + 1 + n_lig:, :])
+            t_pts, U_pts = ca.horzcat(t_node, Ym[nx + 1:nx + 1 + n_lig, :]), ca.horzcat(Us, Ums)
+        jerk = (acc_seq[:, 1:] - acc_seq[:, :-1]) / h_seq
+        F2 = ca.sum1(U**2)
+        cost = quad(c_node, None if s.scheme == "trapezoidal" else c_mid) + s.weight_jerk * h_seq * ca.sumsqr(jerk) \
+            + s.weight_force * quad(F2, None if s.scheme == "trapezoidal" else ca.sum1(Um**2))
         if s.free_time and s.weight_time:
             cost = cost + s.weight_time * T
         opti.minimize(cost)
         self.cost_expr = cost
         self.acc, self.ligament_forces, self.lengths = acc, t_node, L_node
 
-        # limits, each row scaled to O(1)
-        opti.subject_to(opti.bounded(ca.vec(ca.repmat(q_lo, 1, N + 1)), ca.vec(X[0:2, :]), ca.vec(ca.repmat(q_hi, 1, N + 1))))
-        opti.subject_to(opti.bounded(-1, ca.vec(X[2:4, :]) / v_max, 1))
-        opti.subject_to(opti.bounded(-1, ca.vec(acc) / a_max, 1))
+        # limits (at the nodes, and the midpoints of Hermite-Simpson), each row scaled to O(1)
+        n_pts = int(X_pts.shape[1])
+        opti.subject_to(opti.bounded(ca.vec(ca.repmat(q_lo, 1, n_pts)), ca.vec(X_pts[0:2, :]),
+                                     ca.vec(ca.repmat(q_hi, 1, n_pts))))
+        opti.subject_to(opti.bounded(-1, ca.vec(X_pts[2:4, :]) / v_max, 1))
+        opti.subject_to(opti.bounded(-1, ca.vec(acc_seq) / a_max, 1))
         opti.subject_to(opti.bounded(-1, ca.vec(jerk) / j_max, 1))
-        opti.subject_to(opti.bounded(-F_max / fs, ca.vec(Us), F_max / fs))
-        opti.subject_to(opti.bounded(ca.vec(ca.repmat(ca.DM(self._lmin), 1, N + 1)), ca.vec(L_node),
-                                     ca.vec(ca.repmat(ca.DM(self._lmax), 1, N + 1))))
+        opti.subject_to(opti.bounded(-F_max / fs, ca.vec(U_pts), F_max / fs))
+        opti.subject_to(opti.bounded(ca.vec(ca.repmat(ca.DM(self._lmin), 1, n_pts)), ca.vec(L_pts),
+                                     ca.vec(ca.repmat(ca.DM(self._lmax), 1, n_pts))))
         if n_lig:
-            opti.subject_to(ca.vec(t_node) / fs <= ca.vec(ca.repmat(lig_max, 1, N + 1)) / fs)
+            opti.subject_to(ca.vec(t_pts) / fs <= ca.vec(ca.repmat(lig_max, 1, n_pts)) / fs)
 
         # boundary conditions and waypoints
         self.wp_nodes = [int(round(f * N)) for f, _ in exercise.waypoints]
         if len(set(self.wp_nodes)) != len(self.wp_nodes):
             raise AnkleRehabError(f"exercise: {n_wp} waypoints need more than {N} intervals")
+        hold = exercise.hold_fraction > 0
+        first = int(round((1 - exercise.hold_fraction) * N)) if hold else N
+        if hold and not 0 < first < N:
+            raise AnkleRehabError(f"exercise: hold_fraction = {exercise.hold_fraction} leaves no move or no hold "
+                                  f"interval with {N} intervals")
+        implied_end = exercise.cyclic or (hold and s.scheme == "trapezoidal")  # q_N follows from other rows
         for k, node in enumerate(self.wp_nodes):
-            if exercise.cyclic and node == N:
+            if implied_end and node == N:
                 continue
             opti.subject_to(Xs[0:2, node] == WP[:, k])
         if exercise.cyclic:
             opti.subject_to(Xs[:, N] == Xs[:, 0])  # periodic, ligament states included
         else:
             opti.subject_to(Xs[2:4, 0] == 0)
-            opti.subject_to(Xs[2:4, N] == 0)
+            opti.subject_to(Xs[2:4, first:] == 0)  # at rest at the end (through the hold)
             if n_d:  # the patient starts relaxed
                 opti.subject_to(Xs[4:, 0] == 0)
-        if exercise.hold_fraction > 0:
-            first = int(round((1 - exercise.hold_fraction) * N))
-            for node in range(first, N + 1):
+        if hold:
+            # Only independent rows (duplicated or implied equality rows make the KKT matrix singular):
+            # with q̇ = 0 at the nodes the trapezoidal q-defects keep q at the hold pose by themselves;
+            # Hermite-Simpson's involve the midpoint q̇, so q is fixed at every hold node there.
+            last = first + 1 if s.scheme == "trapezoidal" else N
+            for node in range(first, last):
                 opti.subject_to(Xs[0:2, node] == WP[:, n_wp - 1])
-                opti.subject_to(Xs[2:4, node] == 0)
 
         for lift in self._lift_later:  # last: _derivatives relies on these rows closing g
             self._lift(*lift)
@@ -434,16 +500,20 @@ class CollocationProblem:
         jac_parts = [ca.jacobian(g_rest, z)]
         H = ca.hessian(lam_f * o.f + ca.dot(lam_g[:n_rest], g_rest), z)[0]
         const = lambda e: ca.DM(ca.Function("c", [z, pp], [e])(0, 0))  # noqa: E731  (selection matrices)
+        derivs = {}  # one SX Jacobian/Hessian per node function (Hermite-Simpson's midpoints share it)
         for g_k, V, Ys, par, M, r0 in self._lifts:
             nv, ny = int(V.shape[0]), int(Ys.shape[0])
             Perm = const(ca.jacobian(ca.vec(V), z))  # z -> [v_0; v_1; ...]
             Sel = const(ca.jacobian(ca.vec(Ys), z))
-            v = ca.SX.sym("v", nv)
-            psyms = [ca.SX.sym("p%d" % i, g_k.sparsity_in(i + 1)) for i in range(len(par))]
-            nu = ca.SX.sym("nu", ny)
-            yk = g_k(v, *psyms)
-            f_jac = ca.Function("jac_" + g_k.name(), [v, *psyms], [ca.jacobian(yk, v)], {"cse": True})
-            f_hes = ca.Function("hes_" + g_k.name(), [v, *psyms, nu], [ca.hessian(ca.dot(nu, yk), v)[0]], {"cse": True})
+            if id(g_k) not in derivs:
+                v = ca.SX.sym("v", nv)
+                psyms = [ca.SX.sym("p%d" % i, g_k.sparsity_in(i + 1)) for i in range(len(par))]
+                nu = ca.SX.sym("nu", ny)
+                yk = g_k(v, *psyms)
+                derivs[id(g_k)] = (
+                    ca.Function("jac_" + g_k.name(), [v, *psyms], [ca.jacobian(yk, v)], {"cse": True}),
+                    ca.Function("hes_" + g_k.name(), [v, *psyms, nu], [ca.hessian(ca.dot(nu, yk), v)[0]], {"cse": True}))
+            f_jac, f_hes = derivs[id(g_k)]
             Vv = ca.reshape(ca.mtimes(Perm, z), nv, M)
             Jb = f_jac.map(M)(Vv, *par)
             nu_all = ca.reshape(lam_g[r0:r0 + ny * M], ny, M)
@@ -576,15 +646,82 @@ class CollocationProblem:
         X, U = val(self.X, self.nx), val(self.U, self.n_F)
         T = float(sol.value(self.T))
         hs = self.settings.scheme == "hermite-simpson"
+        Xm, Um = (val(self.Xm, self.nx), val(self.Um, self.n_F)) if hs else (None, None)
+        pv = self.model.p_nominal if p is None else np.asarray(p, float)
+        wv = np.asarray(self.opti.value(self.par["W"], self.opti.value_parameters())).ravel()
         stats = {"solver": "ipopt", "return_status": status, "iterations": int(st.get("iter_count", -1)),
                  "success": ok, "scheme": self.settings.scheme, "n_intervals": self.settings.n_intervals,
                  "ligament_states": self.settings.ligament_states, "warm_start": warm,
-                 "t_wall_total_s": float(st.get("t_wall_total", elapsed))}
+                 "t_wall_total_s": float(st.get("t_wall_total", elapsed)),
+                 "exact_law": self._exact_law_check(X, U, T, pv, wv)}
         return CollocationResult(status, ok, np.linspace(0, T, self.settings.n_intervals + 1), X, U,
                                  float(sol.value(self.cost_expr)), int(st.get("iter_count", -1)), elapsed, T, stats,
-                                 forces_mid=val(self.Um, self.n_F) if hs else None,
-                                 cost_initial=self.guess_cost(ex, p),
-                                 x_mid=val(self.Xm, self.nx) if hs else None)
+                                 forces_mid=Um, cost_initial=self.guess_cost(ex, p), x_mid=Xm)
+
+    def _delta2_integrator(self, sub: int):
+        """(δ2(0), q_k, q_k+1, q̇_k, q̇_k+1 (each 2 x N), h, p) -> δ2 at nodes 1..N (n_δ x N) of the
+        exact model along the cubic Hermite q(t) through the nodes: ``sub`` RK4 steps per interval."""
+        cache = self.__dict__.setdefault("_d2_int", {})
+        if sub in cache:
+            return cache[sub]
+        check = self._exact_check_function()
+        dyn = lambda x, F, p: check(x, F, ca.DM.zeros(2), p, ca.DM.zeros(len(self.names)))[0]  # noqa: E731
+        d0, h, P = ca.MX.sym("d0", self.n_delta), ca.MX.sym("h"), ca.MX.sym("p", len(self.model.p_nominal))
+        q0, q1, v0, v1 = (ca.MX.sym(n, 2) for n in ("q0", "q1", "v0", "v1"))
+        zero_F = ca.DM.zeros(self.n_F)
+
+        def f(s, d):  # δ2 rates at s in [0, 1] of the interval (they do not depend on the forces)
+            h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+            d00, d10, d01, d11 = 6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s
+            q = h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
+            v = (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1
+            return dyn(ca.vertcat(q, v, d), zero_F, P)[4:]
+        d, ds = d0, 1.0 / sub
+        for i in range(sub):
+            s0 = i * ds
+            k1 = f(s0, d)
+            k2 = f(s0 + ds / 2, d + h * ds / 2 * k1)
+            k3 = f(s0 + ds / 2, d + h * ds / 2 * k2)
+            k4 = f(s0 + ds, d + h * ds * k3)
+            d = d + h * ds / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        step = ca.Function("delta2_step", [d0, q0, q1, v0, v1, h, P], [d])
+        cache[sub] = step.mapaccum("delta2_exact", self.settings.n_intervals, [0], [0])
+        return cache[sub]
+
+    def _exact_check_function(self):
+        """The exact model's node check function, built on first use."""
+        if "_exact_fn" not in self.__dict__:
+            self._exact_fn = _node_functions(self.model_exact, *self._exact_args, check_only=True)
+        return self._exact_fn
+
+    def _exact_law_check(self, X, U, T, p, w) -> dict:
+        """The planned motion re-evaluated with the exact ligament law (model_exact): the robot executes
+        q(t), so the ligament states δ2 are re-integrated along it with the exact law (RK4 on the cubic
+        Hermite q(t) through the nodes, 20 steps per interval), then the tensions, the cost integrand
+        (the physical part of the cost) and the smallest change of the actuator forces that makes the
+        exact model produce the planned q̈ follow; each is compared with the NLP's value at the nodes."""
+        M, N = X.shape[0], self.settings.n_intervals
+        P, W = np.repeat(p[:, None], M, 1), np.repeat(w[:, None], M, 1)
+        h = T / N
+        check = self._exact_check_function().map(M)
+        Xe = X.copy()
+        if self.n_delta:
+            sub = max(int(math.ceil(h / 0.01)), 2)  # RK4 steps <= 10 ms; δ2 relaxes in >= 0.1 s
+            d = self._delta2_integrator(sub)(X[0, 4:], X[:-1, 0:2].T, X[1:, 0:2].T, X[:-1, 2:4].T, X[1:, 2:4].T, h, p)
+            Xe[1:, 4:] = np.asarray(d).T
+        xd, c, t_n, _ = (np.asarray(v) for v in self.f_node.map(M)(X.T, U.T, P, W))
+        # dF: the smallest change of the planned forces that makes the exact model follow the planned q̈
+        _, c_e, t_e, dF = (np.asarray(v) for v in check(Xe.T, U.T, xd[2:4], P, W))
+        trap = lambda row: h * (np.sum(row) - (row[0] + row[-1]) / 2)  # noqa: E731
+        smooth = 0.0 if self.model is self.model_exact else float(self.settings.ligament_smoothing)
+        return {"ligament_smoothing": smooth,
+                "tension_cost_nlp": float(trap(c.ravel())), "tension_cost_exact": float(trap(c_e.ravel())),
+                "tension_cost_rel_diff": float((trap(c_e.ravel()) - trap(c.ravel())) / max(abs(trap(c.ravel())), 1e-300)),
+                "max_tension_N": float(np.max(t_e)) if t_e.size else 0.0,
+                "max_tension_diff_N": float(np.max(np.abs(t_e - t_n))) if t_e.size else 0.0,
+                "max_delta2_diff_mm": float(np.max(np.abs(Xe[:, 4:] - X[:, 4:]))) * 1e3 if self.n_delta else 0.0,
+                "max_force_N": float(np.max(np.abs(U))),
+                "max_force_diff_N": float(np.max(np.abs(dF)))}
 
     # -- sensitivity ------------------------------------------------------------------------------
     def sensitivity(self, parameter_names: Sequence[str], exercise: Exercise | None = None,
