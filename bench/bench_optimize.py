@@ -90,7 +90,9 @@ def bench_collocation(model, N=100):
     cold = pr.solve(ex)
     warm = pr.solve(ex.with_points([(0.0, 0.0), (math.radians(15), math.radians(5))]))
     return {"build_s": build, "cold_s": cold.solve_time_s, "cold_iter": cold.iterations, "cold_status": cold.status,
-            "warm_s": warm.solve_time_s, "warm_iter": warm.iterations, "warm_status": warm.status}
+            "warm_s": warm.solve_time_s, "warm_iter": warm.iterations, "warm_status": warm.status,
+            # the optimum re-evaluated with the exact ligament law (the NLP uses the smooth one)
+            "cold_exact_law": cold.stats.get("exact_law"), "warm_exact_law": warm.stats.get("exact_law")}
 
 
 def main() -> None:

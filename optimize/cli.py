@@ -135,7 +135,8 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         # the cost of the straight-line minimum-jerk guess is the reference
         summary = {"status": res.status, "success": res.success, "method": "collocation",
                    "cost_initial": res.cost_initial, "cost_final": res.cost, "iterations": res.iterations,
-                   "solve_time_s": res.solve_time_s, "end_deg": np.degrees(res.q[-1]).tolist()}
+                   "solve_time_s": res.solve_time_s, "end_deg": np.degrees(res.q[-1]).tolist(),
+                   "exact_law": res.stats["exact_law"]}  # the optimum re-evaluated with the exact ligament law
         if not res.success:
             raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
         t, q, qd = PL.resample(res.t, res.q, res.qdot, period)

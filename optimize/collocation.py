@@ -19,15 +19,23 @@ Transcriptions: trapezoidal and Hermite-Simpson (separated form, midpoint states
 
 Cost: ∫ [f_lig; f_mus; μ]ᵀ W [f_lig; f_mus; μ] dt (the integrand of (6.20) with the model's
 ligament forces along the motion, the static muscle forces and the reaction-moment magnitudes of
-``f_static``), + w_jerk ∫ |q⃛|² dt + w_force ∫ |F|² dt (+ w_time T with a free final time).
+``f_static``), + w_jerk ∫ |q⃛|² dt + w_force ∫ |F|² dt (+ w_time T with a free final time); the
+trapezoidal rule, or Simpson's rule through the midpoints for Hermite-Simpson.
 
-Constraints: the anatomical range, |q̇| ≤ v_max, |q̈| ≤ a_max, |q⃛| ≤ j_max (q̈ from the dynamics at
-the nodes, q⃛ by differences), per-ligament force ≤ limit, stroke and force limits; boundary
-conditions per exercise type (point-to-point and waypoints rest to rest with relaxed ligaments at
-the start, cyclic periodic, holds at end range).
+Constraints: the anatomical range, |q̇| ≤ v_max, |q̈| ≤ a_max, |q⃛| ≤ j_max (q̈ from the dynamics,
+q⃛ by differences), per-ligament force ≤ limit, stroke and force limits, at the nodes (and the
+Hermite-Simpson midpoints); boundary conditions per exercise type (every exercise starts with
+relaxed ligaments, δ2 = 0; point-to-point and waypoints rest to rest, cyclic periodic in q and q̇,
+holds at end range at rest).
 
-Numerics: decision variables are scaled to O(1) (angles in rad, forces in units of
-``force_scale_N``, δ2 in mm) and the rate limits are imposed as |rate / limit| ≤ 1, so that Ipopt
+Numerics: the NLP uses the model with the smooth slack/taut switch of the ligament law
+(``CollocationSettings.ligament_smoothing``, a strain width; biomech.ligament.elastic_force): the
+exact law has a kink at zero strain (slope A·B taut, 0 slack) wherever a ligament or its serial
+spring (δ2) passes zero, and Ipopt's full Newton steps then jump across it in a cycle (N = 100,
+(0,0) -> (20,10) deg: Maximum_Iterations with μ at 1e-11). Every result carries the optimum
+re-evaluated with the exact law (``stats["exact_law"]``: δ2 re-integrated along the planned motion,
+tensions, tension cost, force change needed). Decision variables are scaled to O(1) (angles in
+rad, forces in units of ``force_scale_N``, δ2 in mm) and the rate limits are imposed as |rate / limit| ≤ 1, so that Ipopt
 sees well-conditioned rows; the initial guess is a minimum-jerk path between the waypoints with
 the actuator forces that make the model follow it (quasi-static holding plus inertia, the
 minimum-norm F of the platform map) and relaxed ligaments.
@@ -449,12 +457,14 @@ class CollocationProblem:
                 continue
             opti.subject_to(Xs[0:2, node] == WP[:, k])
         if exercise.cyclic:
-            opti.subject_to(Xs[:, N] == Xs[:, 0])  # periodic, ligament states included
+            # periodic q, q̇. Not δ2: with the one-sided relaxation (5.6) a negative δ2 never relaxes,
+            # so a periodic δ2 is undetermined (singular KKT; seen: Ipopt drifting to δ2 = -0.5 m)
+            opti.subject_to(Xs[0:4, N] == Xs[0:4, 0])
         else:
             opti.subject_to(Xs[2:4, 0] == 0)
             opti.subject_to(Xs[2:4, first:] == 0)  # at rest at the end (through the hold)
-            if n_d:  # the patient starts relaxed
-                opti.subject_to(Xs[4:, 0] == 0)
+        if n_d:  # the patient starts relaxed (also in a cycle: its first repetition)
+            opti.subject_to(Xs[4:, 0] == 0)
         if hold:
             # Only independent rows (duplicated or implied equality rows make the KKT matrix singular):
             # with q̇ = 0 at the nodes the trapezoidal q-defects keep q at the hold pose by themselves;
