@@ -439,7 +439,7 @@ class CollocationProblem:
         opti.subject_to(opti.bounded(-F_max / fs, ca.vec(U_pts), F_max / fs))
         opti.subject_to(opti.bounded(ca.vec(ca.repmat(ca.DM(self._lmin), 1, n_pts)), ca.vec(L_pts),
                                      ca.vec(ca.repmat(ca.DM(self._lmax), 1, n_pts))))
-        if n_lig:
+        if n_lig:  # on the smooth law's tension, which is never below the exact one at the same state
             opti.subject_to(ca.vec(t_pts) / fs <= ca.vec(ca.repmat(lig_max, 1, n_pts)) / fs)
 
         # boundary conditions and waypoints
@@ -742,7 +742,8 @@ class CollocationProblem:
         inequality constraints, with exact second derivatives from CasADi. (casadi's own
         ``jacobian`` through the solver call needs a regular KKT matrix, which the many weakly active
         bounds of a collocation NLP do not give; this solves the same system in the least-squares
-        sense.)"""
+        sense.) The derivative is that of the NLP's optimum, i.e. with the smooth ligament law of
+        ``CollocationSettings.ligament_smoothing``."""
         # the KKT conditions hold only to the solver tolerance: solve tightly for the derivative
         self._set_solver(min(self.settings.ipopt_tol, 1e-10))
         try:
