@@ -329,6 +329,38 @@ class CompiledJointForces:
 
 
 _COMPILED_CACHE: dict = {}
+_LAWS_CACHE: "collections.OrderedDict" = None
+_LAWS_CACHE_SIZE = 16
+
+
+def _element_laws_cached(model: AnkleModel, p, activation):
+    """(element_laws(model, p, activation), elements_step): all elements in one Function (the same
+    per-element graphs) for the per-step commit and logging. Built once per (model, p, activation)
+    and kept for the last few (building them takes ~0.1 s, and the plant builds a new foot at every
+    reset); the laws are immutable casadi Functions, so feet can share them. The model object is
+    kept in the value so its id cannot be reused."""
+    import collections
+    import hashlib
+
+    global _LAWS_CACHE
+    if _LAWS_CACHE is None:
+        _LAWS_CACHE = collections.OrderedDict()
+    act = np.zeros(model.n_mus) if activation is None else np.asarray(activation, float)
+    key = (id(model), hashlib.sha256(np.asarray(p, float).tobytes() + act.tobytes()).hexdigest())
+    hit = _LAWS_CACHE.get(key)
+    if hit is None:
+        laws = element_laws(model, p, activation)
+        n = len(laws)
+        Lv, Ldv, zv, hs = ca.SX.sym("L", n), ca.SX.sym("L_dot", n), ca.SX.sym("z", n), ca.SX.sym("h")
+        outs = [law.step(Lv[k], Ldv[k], zv[k], hs) for k, law in enumerate(laws)]
+        step_all = ca.Function("elements_step", [Lv, Ldv, zv, hs],
+                               [ca.vertcat(*[o[0] for o in outs]), ca.vertcat(*[o[1] for o in outs])])
+        hit = _LAWS_CACHE[key] = (model, laws, step_all)
+        while len(_LAWS_CACHE) > _LAWS_CACHE_SIZE:
+            _LAWS_CACHE.popitem(last=False)
+    else:
+        _LAWS_CACHE.move_to_end(key)
+    return hit[1], hit[2]
 
 
 def compiled_joint_forces(model: AnkleModel, laws, p, activation, directory=None) -> CompiledJointForces:
@@ -416,13 +448,8 @@ class ExudynFoot:
             raise AnkleRehabError(f"gravity_G: expected 3 finite values (m/s^2), got {gravity_G!r}")
         self.talus_mass = float(talus_mass)
         self._activation = np.zeros(model.n_mus) if activation is None else np.asarray(activation, float)
-        self.laws = element_laws(model, self.p, activation)
+        self.laws, self._step_all = _element_laws_cached(model, self.p, activation)
         self.n_el = len(self.laws)
-        # All elements in one Function (the same per-element graphs) for the per-step commit and logging.
-        Lv, Ldv, zv, hs = ca.SX.sym("L", self.n_el), ca.SX.sym("L_dot", self.n_el), ca.SX.sym("z", self.n_el), ca.SX.sym("h")
-        outs = [law.step(Lv[k], Ldv[k], zv[k], hs) for k, law in enumerate(self.laws)]
-        self._step_all = ca.Function("elements_step", [Lv, Ldv, zv, hs],
-                                     [ca.vertcat(*[o[0] for o in outs]), ca.vertcat(*[o[1] for o in outs])])
         if mbs is None:
             self.SC = exu.SystemContainer()
             self.mbs = self.SC.AddSystem()
