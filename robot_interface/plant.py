@@ -28,7 +28,8 @@ Both advance one persistent Exudyn solver (initialised once in ``reset``) and gi
 Newton tolerance (tests/test_plant_fast.py). ``simulate`` is one SolveSteps with the controller in the
 pre-step function; ``step`` (``PlantConfig.threaded_step``, default) runs that same continuous solve on a
 worker thread that waits in its pre-step function for each command, so neither pays a Newton Jacobian
-per control period (modified Newton keeps it; ``threaded_step=False``: one SolveSteps per period, which
+per control period (modified Newton keeps it, refreshing it only when an iteration contracts by less
+than ``PlantConfig.newton_contractivity``; ``threaded_step=False``: one SolveSteps per period, which
 requests a new Jacobian each call). Foot elements: ``PlantConfig.force_path`` = "compiled"
 (default: every ligament and muscle in one native casadi Function as joint torques, fused with the
 actuator/load-cell coupling into ONE native call per Newton residual for the whole plant, with its
