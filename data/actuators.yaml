@@ -6,9 +6,11 @@ schema: anklerehab.actuators
 version: 1
 
 # Reflected moving mass of (7.68): m_a1 + m_a2 = G_s^2 (r_s/r_m)^2 J_m + m_r + G_s^2 J_s = 411.2 + 4.7
-# = 415.9 kg (Table 7.3). Table 7.5's added inertia is 0.868 x what this mass gives with the
-# reconstructed J at neutral, uniformly in every entry (i.e. 361 kg, or J 6.8 % smaller); no source
-# for either was found, so the Table C.1 values stay (tests/test_platform_analysis.py records it).
+# = 415.9 kg (Table 7.3). Table 7.5's added inertia is 0.8684 x what this mass gives with the
+# reconstructed J at neutral, uniformly in every entry; 0.8684 = K_t K_a / (m_a1 + m_a2) = 361.16/415.9:
+# [INFERRED] the thesis evaluated (7.68) with the number K_t K_a = 361.16 (N/A) in place of the mass,
+# which reproduces every printed digit of Table 7.5 with our J. The physical mass stays here
+# (tests/test_platform_analysis.py shows both).
 hardware:
   J_m: {value: 4.2e-6, unit: kg m^2, source: "Table C.1, motor rotational inertia"}
   b_m: {value: 2.6e-6, unit: N m s/rad, source: "Table C.1, motor viscous damping (Tables 7.1/7.2 reproduce only with 2.0e-6, see sensitivity_b_m)"}

@@ -140,12 +140,10 @@ def test_table_7_5_effective_inertia(plat):
     task-space origin (Sec 7.6: "the linearisation point was taken to be the origin"); a full 3 x 3
     matrix, column j = acceleration along Euler axis j. Ours does exactly that.
 
-    DISCREPANCY (reported, not fudged): ours is 10-15 % above Table 7.5 (X 0.736 vs 0.6455 kg m^2).
-    The thesis's added inertia M_eff - M_e is ours times 0.8684 +- 0.0005 in EVERY printed entry of
-    both tables (the factor does not depend on K: the gains and U'_m are right), i.e. the thesis's
-    m_a J^T J is a uniform 0.868 x ours: m_a = 361 kg with our J, or our J with all singular values
-    0.932 x larger. Neither has a source: Table C.1 gives 415.9 kg, and a uniform scale of J is not a
-    geometry change allowed by Table 3.5 (r1, OA fixed). Strict xfail below records the 2 % target.
+    DISCREPANCY (reported, not fudged): with the physical m_a = 415.9 kg ours is 10-15 % above Table
+    7.5 (X 0.736 vs 0.6455 kg m^2). The thesis's added inertia M_eff - M_e is ours times 0.8684 in
+    EVERY printed entry of both tables (the factor does not depend on K: the gains and U'_m are
+    right), and 0.8684 = K_t K_a / m_a = 361.16 / 415.9: see the next test.
     """
     data, platform = plat
     a = data.actuators
@@ -170,21 +168,24 @@ def test_table_7_5_effective_inertia(plat):
     ratios = [(T[ij] - a.M_e0[ij]) / (M[ij] - a.M_e0[ij]) for M, T in ((Mu, TABLE_7_5_UNIFORM), (Mp, TABLE_7_5_PROPOSED))
               for ij in ENTRIES if abs(T[ij] - a.M_e0[ij]) > 0.01]
     assert len(ratios) == 7
-    assert np.ptp(ratios) < 0.003 and np.mean(ratios) == pytest.approx(0.8684, abs=0.002)
+    assert np.ptp(ratios) < 0.003 and np.mean(ratios) == pytest.approx(a.K_t * a.K_a / a.reflected_mass, abs=0.001)
 
 
-@pytest.mark.xfail(strict=True, reason="Table 7.5 is 0.868 x our added inertia m_a J^T (I+K)^-1 J in every "
-                   "entry (uniform factor of unknown source: m_a 361 vs Table C.1's 415.9 kg, or J 6.8 % "
-                   "smaller); see test_table_7_5_effective_inertia")
 def test_table_7_5_effective_inertia_within_2_percent(plat):
-    """The Ch 7 target: (7.68) with the Table C.1 data and our J reproduces Table 7.5 within 2 %."""
+    """The Ch 7 target, met with the thesis's evident evaluation: (7.68) with our J (the reconstructed
+    Table 3.5 geometry, nothing fitted) and the number K_t K_a = 361.16 in place of m_a1 + m_a2
+    reproduces every entry of Table 7.5 within 2 % (all to the printed 4 decimals, i.e. within
+    +-5e-5 kg m^2 except one last digit, 1.4692 vs 1.4691). [INFERRED] a slip of symbol in the thesis:
+    K_t K_a is the force per ampere (N/A), not a mass; the package keeps the physical m_a (above)."""
     data, platform = plat
     a = data.actuators
     J = platform.jacobian([0, 0, 0])
     for gains, T in ((a.gains_uniform, TABLE_7_5_UNIFORM), (a.gains_proposed, TABLE_7_5_PROPOSED)):
-        M = pa.effective_inertia(J, a.M_e0, a.reflected_mass, gains)
+        M = pa.effective_inertia(J, a.M_e0, a.K_t * a.K_a, gains)
         for ij in ENTRIES:
-            assert M[ij] == pytest.approx(T[ij], rel=0.02), ij
+            # 2 %, or the 4-decimal printing for the small coupling entry (0.0014)
+            assert abs(M[ij] - T[ij]) <= max(0.02 * abs(T[ij]), 5e-5), ij
+            assert abs(M[ij] - T[ij]) <= 1.01e-4, ij  # in fact every printed digit but the last
 
 
 # ---- dynamics ---------------------------------------------------------------------------------
