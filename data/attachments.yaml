@@ -189,13 +189,13 @@ ligaments:
     relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
 - name: TiNL
   description: tibionavicular ligament (deltoid, superficial)
-  source: 'placed by geometry/place_default_ligaments.py: origin: anterior colliculus of the medial malleolus; insertion:
-    navicular tuberosity, the most medial point of the midfoot just anterior to the talar head (Golano et al. 2010
-    (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
+  source: 'placed by geometry/place_default_ligaments.py: origin: anterior colliculus of the medial malleolus (its
+    most anterior point >= 2 mm below the talar dome top); insertion: navicular tuberosity, the most medial point
+    of the midfoot just anterior to the talar head (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
   points:
   - bone: tibia
     label: origin
-    position_m: [0.012095, -0.384575, -0.020818]
+    position_m: [0.010679, -0.388442, -0.018131]
   - bone: foot
     label: insertion
     position_m: [0.083883, 0.031319, -0.038372]
@@ -238,12 +238,13 @@ ligaments:
     relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
 - name: ATiTL
   description: anterior tibiotalar ligament (deltoid, deep)
-  source: 'placed by geometry/place_default_ligaments.py: origin: anterior colliculus of the medial malleolus; insertion:
-    medial talar neck (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
+  source: 'placed by geometry/place_default_ligaments.py: origin: anterior colliculus of the medial malleolus (its
+    most anterior point >= 2 mm below the talar dome top); insertion: medial talar neck (Golano et al. 2010 (Knee
+    Surg Sports Traumatol Arthrosc 18:557-569))'
   points:
   - bone: tibia
     label: origin
-    position_m: [0.012095, -0.384575, -0.020818]
+    position_m: [0.010679, -0.388442, -0.018131]
   - bone: talus
     label: insertion
     position_m: [0.017451, -0.000895, -0.020162]
@@ -262,9 +263,10 @@ ligaments:
     relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
 - name: PTiTL
   description: posterior tibiotalar ligament (deltoid, deep)
-  source: 'placed by geometry/place_default_ligaments.py: origin: posterior colliculus of the medial malleolus (most
-    posterior point of the malleolus proper: distal 10 mm of the tibia, x >= 12 mm); insertion: posteromedial talar
-    tubercle (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
+  source: 'placed by geometry/place_default_ligaments.py: origin: posterior colliculus of the medial malleolus,
+    approximated by the most posterior point of the distal 10 mm of the tibia with x >= 12 mm, which on this mesh
+    is the posteromedial plafond margin ~2 mm above the talar dome (known error, see geometry/place_default_ligaments.py);
+    insertion: posteromedial talar tubercle (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
   points:
   - bone: tibia
     label: origin

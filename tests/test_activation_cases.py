@@ -47,11 +47,11 @@ def test_final_orientation_within_the_natural_range(finals, case):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "known disagreement with thesis 6.1.2: with all six plantarflexors fully active the foot ends near 57 deg "
+    "known disagreement with thesis 6.1.2: with all six plantarflexors fully active the foot ends near 55 deg "
     "plantarflexion. At 45.75 deg the isometric full-activation moment of the case-A muscles is ~33 N m, ~18 N m "
     "of it from SOL/GAS/FLEXDIG fibres shorter than 0.4 l_opt (SOL ~0.13 l_opt), where the gait2392 active "
     "force-length curve of the spec keeps ~10 % of F_max (sarcomeres give none there); the passive restraint "
-    "at 45.75 deg is ~9 N m, already above the in-vivo passive moment of Riener & Edrich 1999 (~4 N m), so "
+    "at 45.75 deg is ~10 N m, already above the in-vivo passive moment of Riener & Edrich 1999 (~4 N m), so "
     "stiffer ligaments would contradict Fig 6.1/6.2. A real foot is stopped there by bony contact, which the "
     "model, like the thesis's, does not have"))
 def test_plantarflexor_case_within_the_natural_range(finals):
