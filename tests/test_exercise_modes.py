@@ -118,3 +118,27 @@ def test_ilic_learns_across_repetitions_of_the_exercise(plan_path, model, tmp_pa
     it = log["iteration"].astype(int)
     e = [np.sqrt(np.mean(np.sum((log["theta_d"] - log["theta_true"])[it == i] ** 2, axis=1))) for i in range(3)]
     assert e[2] < e[1] < e[0] and e[2] < 0.6 * e[0], np.degrees(e)
+
+
+@pytest.mark.parametrize("args, field", [(["--capability", "1.5"], "--capability"),
+                                         (["--ankle-offset-mm", "1,2"], "--ankle-offset-mm"),
+                                         (["--ankle-offset-mm", "0,0,80"], "--ankle-offset-mm"),
+                                         (["--iterations", "0"], "--iterations")])
+def test_cli_refuses_bad_patient_and_repetition_options(tmp_path, capsys, args, field):
+    with pytest.raises(SystemExit) as ei:
+        main(["execute", str(tmp_path / "plan.json"), "--sim", "--out", str(tmp_path / "o"), *args])
+    assert ei.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and field in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_voluntary_effort_parameters_are_checked():
+    from anklerehab.errors import AnkleRehabError
+    from robot_interface.patient import VoluntaryEffort
+
+    assert VoluntaryEffort(capability=0.0).relaxed and not VoluntaryEffort(capability=0.2).relaxed
+    with pytest.raises(AnkleRehabError, match="capability"):
+        VoluntaryEffort(capability=-0.1)
+    with pytest.raises(AnkleRehabError, match="activation time"):
+        VoluntaryEffort(activation_time=0.0)
