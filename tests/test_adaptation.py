@@ -221,9 +221,32 @@ def test_T6_linear_and_saturated_nearly_equal_in_PC(study):
 
 
 @pytest.mark.xfail(strict=True, reason="T7 (parabolic has the largest j_x in D.2) is not reproduced with "
-                   "the assumed gains: parabolic gives the smallest j_x (the thesis's gains are unreported)")
+                   "the assumed gains: parabolic gives the smallest j_x (the thesis's gains are unreported); "
+                   "see test_T7_only_where_the_parabolic_edf_saves_little_force")
 def test_T7_parabolic_largest_excursion(study):
     assert study[("j_x", "TM0W0", "PU", 3)] > study[("j_x", "TM0W0", "PU", 1)]
+
+
+def test_T7_only_where_the_parabolic_edf_saves_little_force(study):
+    """Why T7 fails (investigated): in the Table D.1 point-mass plant more robot force means more
+    excursion into the potential, so the parabolic EDF's largest j_x (T7) and its clearly smaller
+    force (T1, thesis PC: 20 % less than linear) exclude each other. With the simulation's
+    threshold -- unreported; Table 10.2's 0.15 is the experiments' in rad -- at 0.3 m the parabolic
+    EDF keeps its gain above the linear one over most of the errors (~0.28 m RMS, like the thesis's
+    j_e), T7 holds in PU and PC and the force saving shrinks below 5 %; at the default 0.15 m the
+    saving is > 5 % and parabolic has the smallest j_x. (Sweeps of x_thr 0.15..1 m at K_P = 50 N/m,
+    and of K_P 20..100 N/m at x_thr 0.2 and 0.25 m, found no setting with both in PU and PC.)"""
+    raw, _ = run_case_study(schemes=[Scheme(c, e, False, False) for c in ("PU", "PC") for e in (1, 2, 3)],
+                            settings=CaseStudySettings(cycles=3, x_thr=0.3))
+    for cond in ("PU", "PC"):
+        jx = [raw[("j_x", "TM0W0", cond, e)] for e in (1, 2, 3)]
+        jf = [raw[("j_f", "TM0W0", cond, e)] for e in (1, 2, 3)]
+        assert jx[2] > max(jx[:2]), (cond, jx)                       # T7 at x_thr = 0.3 m
+        assert jf[0] > jf[2] and 1 - jf[2] / jf[0] < 0.05, (cond, jf)  # ... with little force saved
+        # the default threshold: the force saving is larger and parabolic reaches least far
+        jx0 = [study[("j_x", "TM0W0", cond, e)] for e in (1, 2, 3)]
+        jf0 = [study[("j_f", "TM0W0", cond, e)] for e in (1, 2, 3)]
+        assert jx0[2] < jx0[0] and 1 - jf0[2] / jf0[0] > 1 - jf[2] / jf[0]
 
 
 def test_scheme_validation_names_field():
