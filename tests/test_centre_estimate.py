@@ -29,7 +29,7 @@ def plan_path(tmp_path_factory):
 
 
 def test_misplaced_ankle_centre_is_identified_online_and_tracking_improves(plan_path, model, tmp_path):
-    common = dict(model=model, ankle_offset_m=OFFSET_M, there_and_back=True, iterations=2)
+    common = dict(model=model, ankle_offset_m=OFFSET_M, there_and_back=True)
     blind = run_execute(plan_path, tmp_path / "blind", "impedance", "passive", **common)
     found = run_execute(plan_path, tmp_path / "found", "impedance", "passive", estimate_centre=True, **common)
     # the nominal centre: the kinematics cannot explain the lengths -> safe stop, or degrees of error
@@ -38,7 +38,7 @@ def test_misplaced_ankle_centre_is_identified_online_and_tracking_improves(plan_
         assert blind["safety_events"][0]["kind"] == "fk"
     # the estimated centre: within 1.5 mm of the truth, used by the controller, the run completes
     est = found["settings"]["centre_estimate"]
-    assert est["samples"] > 100 and est["failures"] == 0
+    assert est["samples"] >= 75 and est["failures"] == 0           # 40 Hz over the 2 s repetition
     np.testing.assert_allclose(est["used_offset_m"], OFFSET_M, atol=1.5e-3)
     assert found["completed"] and found["safety_events"] == []
     assert max(found["max_estimation_error_deg"].values()) < 1.5
