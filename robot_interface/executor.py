@@ -332,14 +332,18 @@ class _LimitGuard(_Feedforward):
 
 class _VariableImpedance(_Feedforward):
     """Ch 9: K from the real model's ankle stiffness table (robot_interface.ankle_environment,
-    ``AnkleEnvironment.from_model`` over the plan's joint range) at the planned joint angles, the
-    schedule (9.8), capped at ``CAP`` x the plan's stiffness."""
+    ``AnkleEnvironment.from_model`` over the plan's joint range), the schedule (9.8) at the joint
+    angles the robot ESTIMATES from its measured orientation (thesis 9.1.4: theta_a, theta_s cannot
+    be measured and come from the ankle-kinematics model: Gauss-Newton of the model's foot rotation
+    to the measured Euler angles, warm-started from the last estimate), capped at ``CAP`` x the
+    plan's stiffness."""
 
     STIFFNESS_FLOOR = 2.0    # N m/rad: slack ligaments near neutral give a singular K_as; the floor
                              # (joint capsule, skin) keeps the compliance (9.7) finite
     CAP = 3.0
 
     def __init__(self, model, plan: PlanData, eta: float):
+        from optimize.plan import FootKinematics
         from robot_interface.ankle_environment import AnkleEnvironment
 
         if model is None or getattr(model, "f_stiffness", None) is None or getattr(model, "axes", None) is None:
@@ -352,9 +356,24 @@ class _VariableImpedance(_Feedforward):
             raise AnkleRehabError("controller 'variable': the model's ankle stiffness is not positive definite over its range")
         self.sched = self.env.scheduler(eta=eta)
         self.q = plan.q
+        self._fk = FootKinematics.from_model(model).f
+        self._q_lo, self._q_hi = np.asarray(model.q_lower, float), np.asarray(model.q_upper, float)
+        self.q_est = None
+
+    def estimate_q(self, theta, q_guess) -> np.ndarray:
+        """Joint angles whose foot orientation is closest to ``theta`` (least squares, 3 GN steps)."""
+        q = np.asarray(q_guess, float).copy()
+        th = np.asarray(theta, float)
+        for _ in range(3):
+            e, J = self._fk(q)
+            e, J = np.asarray(e).ravel(), np.asarray(J)
+            q = q + np.linalg.solve(J.T @ J + 1e-9 * np.eye(2), J.T @ (th - e))
+        return np.clip(q, self._q_lo, self._q_hi)
 
     def gains(self, k, K, B, theta, theta_dot, theta_dot_d=None):
-        Kv = self.sched.stiffness(theta, *self.q[min(k, len(self.q) - 1)])
+        guess = self.q[min(k, len(self.q) - 1)] if self.q_est is None else self.q_est
+        self.q_est = self.estimate_q(theta, guess)
+        Kv = self.sched.stiffness(theta, *self.q_est)
         Kv = 0.5 * (Kv + Kv.T)
         w, V = np.linalg.eigh(Kv)
         cap = self.CAP * float(np.max(np.linalg.eigvalsh(np.asarray(K))))
@@ -507,8 +526,10 @@ class ExecutionResult:
             extra["max_estimation_error_deg"] = {"x": float(est[0]), "y": float(est[1]), "z": float(est[2])}
         dt = float(self.settings.get("control_period_s", 0.003))
         # work on the foot (J): net, and its positive (energy put in) and negative (energy taken out)
-        # parts; the robot's own estimate from the load cells (tau_int . theta_dot) and, in
-        # simulation, the true strap and voluntary joint moments times the true joint rates
+        # parts; the robot's own estimate from the load cells (tau_int . theta_dot: its moment about
+        # its centre, no null-space force) and, in simulation, the true strap and voluntary joint
+        # moments times the true joint rates ("robot_true" also holds the work of the -150 N
+        # compression: the foot's point at the robot's centre moves a few mm with the biaxial ankle)
         def parts(power):
             power = np.nan_to_num(np.asarray(power, float))
             return {"net": float(np.sum(power) * dt), "positive": float(np.sum(np.maximum(power, 0.0)) * dt),

@@ -195,6 +195,8 @@ def test_variable_uses_the_model_stiffness_table(plan, model):
     vi = _VariableImpedance(model, pd, 20.0)
     k = len(pd.t) // 4
     Kv, _ = vi.gains(k, pd.K[k], pd.B[k], pd.theta[k], pd.theta_dot[k])
+    # at the planned orientation the estimated joint angles are the planned ones
+    np.testing.assert_allclose(vi.q_est, pd.q[k], atol=1e-6)
     raw = vi.env.scheduler(eta=20.0).stiffness(pd.theta[k], *pd.q[k])
     assert np.linalg.norm(Kv - pd.K[k]) > 0.5                      # not the plan's constant stiffness
     assert np.all(np.linalg.eigvalsh(Kv) >= 0)
@@ -202,6 +204,22 @@ def test_variable_uses_the_model_stiffness_table(plan, model):
     w, V = np.linalg.eigh(0.5 * (raw + raw.T))
     top = V[:, -1]
     assert top @ Kv @ top >= min(w[-1], 3.0 * np.max(np.linalg.eigvalsh(pd.K[k]))) - 1e-6
+
+
+def test_variable_schedules_at_the_measured_not_the_planned_pose(plan, model):
+    """Thesis 9.1.4: the joint angles come from the measured orientation through the ankle model;
+    a foot lagging the plan is scheduled at where it is."""
+    from optimize.plan import FootKinematics
+    from robot_interface.executor import _VariableImpedance
+
+    pd = PlanData.from_plan(plan)
+    vi = _VariableImpedance(model, pd, 20.0)
+    k = len(pd.t) // 4
+    q_true = pd.q[k] * 0.5                                # the foot only half-way
+    theta = np.asarray(FootKinematics.from_model(model).f(q_true)[0]).ravel()
+    vi.gains(k, pd.K[k], pd.B[k], theta, np.zeros(3))
+    np.testing.assert_allclose(vi.q_est, q_true, atol=1e-6)
+    assert np.linalg.norm(vi.q_est - pd.q[k]) > 0.04               # far from the plan (tol 1e-6)
 
 
 def test_ilic_actuator_law_18_learns_a_repetitive_force_deficit():
