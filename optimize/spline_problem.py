@@ -175,21 +175,18 @@ def integrand_function(model) -> ca.Function:
     return ca.Function("path_cost_integrand", [q, w, p], [ca.dot(w, terms)], ["q", "w", "p"], ["c"])
 
 
-def integrand_reverse_ift(model, f_point: ca.Function) -> ca.Function:
-    """The reverse derivative of ``integrand_function(model)``, named and shaped as
-    ``f_point.reverse(1)`` (``adj1_path_cost_integrand``), with the muscles' static equilibrium
-    differentiated by the implicit function theorem.
+def _ift_gradient(model, q, w, p, with_p: bool):
+    """(terms, g): the integrand's terms [t; mu] (whose w-weighted sum is the integrand) and the
+    exact gradient g of w . terms w.r.t. q (and p if ``with_p``), with the muscles' static
+    equilibrium differentiated by the implicit function theorem.
 
     The integrand is c = E(q, w, p, F(x*)) with F the passive MTU forces at the normalised fibre
     lengths x* that solve r(q, p, x) = 0 (``muscle.equilibrium_residual`` at activation 0,
-    l_ce_dot = 0). Then dc/d(q, p) = dE/d(q, p) + mu^T dr/d(q, p) with mu = -(dE/dx) / (dr/dx)
-    (dr/dx is diagonal: each residual has its own x). x* comes from the model's own solver
+    l_ce_dot = 0). Then dc/dy = dE/dy + mu^T dr/dy with mu = -(dE/dx) / (dr/dx) (dr/dx is
+    diagonal: each residual has its own x). x* comes from the model's own solver
     (``f_static_lce``); only its derivative is taken differently: reverse mode through the
-    unrolled safeguarded Newton iterations sweeps all of them (the gradient cost ~7 integrands),
-    this sweep sees one residual per muscle. Same numbers to rounding (a test compares both)."""
-    reference = f_point.reverse(1)
-    args = reference.sx_in()
-    q, w, p, adj_c = args[0], args[1], args[2], args[4]
+    unrolled safeguarded Newton iterations sweeps all of them (a gradient cost ~7 integrands),
+    this sweep sees one residual per muscle."""
     mus = model.muscle_parameters(p)
     x = ca.SX.sym("x_norm", model.n_mus)
     _, L_mus = model.f_lengths(q, p)
@@ -203,19 +200,42 @@ def integrand_reverse_ift(model, f_point: ca.Function) -> ca.Function:
     F, r, taut = ca.vertcat(*forces), ca.vertcat(*residuals), ca.vertcat(*taut)
     t_lig, f_mus, _, _, M_a, M_s = model.f_static_given_f_mus(q, p, F)
     terms = ca.vertcat(t_lig**2, f_mus**2, ca.sumsqr(M_a), ca.sumsqr(M_s))
-    qpx = ca.vertcat(q, p, x)
-    gE = ca.gradient(ca.dot(w, terms), qpx)
-    Jr = ca.jacobian(r, qpx)
-    n_qp = q.numel() + p.numel()
-    dr_dx = ca.diag(Jr[:, n_qp:])
+    y = ca.vertcat(q, p) if with_p else q
+    n_y = y.numel()
+    yx = ca.vertcat(y, x)
+    gE = ca.gradient(ca.dot(w, terms), yx)
+    Jr = ca.jacobian(r, yx)
+    dr_dx = ca.diag(Jr[:, n_y:])
     # slack muscles: dE/dx = 0 exactly and dr/dx may vanish; their multiplier is 0
-    mu = ca.if_else(taut, -gE[n_qp:] / ca.fmin(dr_dx, -1e-300), 0.0)
-    g_qp = gE[:n_qp] + ca.mtimes(Jr[:, :n_qp].T, mu)
+    mu = ca.if_else(taut, -gE[n_y:] / ca.fmin(dr_dx, -1e-300), 0.0)
+    g = gE[:n_y] + ca.mtimes(Jr[:, :n_y].T, mu)
     x_star = model.f_static_lce(q, p) / ca.vertcat(*[l_opt for (_, _, l_opt, _) in mus])
-    g_qp, terms = ca.substitute([g_qp, terms], [x], [x_star])
-    outs = [adj_c * g_qp[: q.numel()], adj_c * terms, adj_c * g_qp[q.numel():]]
+    terms, g = ca.substitute([terms, g], [x], [x_star])
+    return terms, g
+
+
+def integrand_reverse_ift(model, f_point: ca.Function) -> ca.Function:
+    """The reverse derivative of ``integrand_function(model)``, named and shaped as
+    ``f_point.reverse(1)`` (``adj1_path_cost_integrand``), through ``_ift_gradient``. Same numbers
+    as casadi's reverse mode to rounding (a test compares both)."""
+    reference = f_point.reverse(1)
+    args = reference.sx_in()
+    q, w, p, adj_c = args[0], args[1], args[2], args[4]
+    terms, g = _ift_gradient(model, q, w, p, with_p=True)
+    outs = [adj_c * g[: q.numel()], adj_c * terms, adj_c * g[q.numel():]]
     outs = [ca.project(o, reference.sparsity_out(i)) for i, o in enumerate(outs)]
     return ca.Function(reference.name(), args, outs, reference.name_in(), reference.name_out(), {"cse": True})
+
+
+def integrand_value_and_gradient(model) -> ca.Function:
+    """(q, w, p) -> (c, dc/dq): the integrand and its exact q-gradient in one function (one muscle
+    equilibrium solve for both), for the fused cost-and-gradient evaluation of the optimiser."""
+    q = ca.SX.sym("q", 2)
+    w = ca.SX.sym("w", len(element_names(model)))
+    p = ca.SX.sym("p", len(model.p_nominal))
+    terms, g = _ift_gradient(model, q, w, p, with_p=False)
+    return ca.Function("path_cost_value_grad", [q, w, p], [ca.dot(w, terms), g], ["q", "w", "p"], ["c", "dc_dq"],
+                       {"cse": True})
 
 
 def _ift_reverse(model, f_point):
@@ -227,7 +247,7 @@ def _ift_reverse(model, f_point):
         return "reverse"
 
     # the key: the code that builds the derivative (f_point's own serialization covers the model)
-    code = inspect.getsource(integrand_reverse_ift).encode()
+    code = (inspect.getsource(_ift_gradient) + inspect.getsource(integrand_reverse_ift)).encode()
     return CustomDerivatives(hashlib.sha256(code).hexdigest()[:16], lambda: [integrand_reverse_ift(model, f_point)])
 
 
@@ -323,6 +343,36 @@ class SplinePathProblem:
         opts = {"expand": expand, "print_time": False, "ipopt": ipopt}
         self.solver = ca.nlpsol("spline_path", "ipopt", {"x": z, "p": par, "f": cost, "g": g}, opts)
 
+        # Compiled path: Ipopt asks for the gradient at almost every point where it evaluated the
+        # cost, and each evaluation is dominated by the muscle equilibrium solves. One call of a
+        # per-node (c, dc/dq) function gives cost and exact gradient together, cached per z
+        # (same NLP, same iterates to rounding; ~2x fewer solves). ``solve`` uses it; ``solver``
+        # (the plain expression NLP) stays for everything else, e.g. its derivatives in p.
+        self.f_cost_and_gradient = None
+        self._fused_solver = None
+        if self.compiled and s.quadrature == "gauss" and _ift_reverse(model, self.f_point) != "reverse":
+            from anklerehab.compiled import compiled_function
+
+            h_sx = integrand_value_and_gradient(model)
+            h = compiled_function(h_sx, opt="-O2", codegen={"avoid_stack": True}, cache_dir=cache_dir)
+            if h is not h_sx:
+                # the spline geometry and its derivatives as one small SX function: node positions
+                # and quadrature weights both move with the key points
+                z_s, start_s, end_s = ca.SX.sym("z", z.numel()), ca.SX.sym("start", 2), ca.SX.sym("end", 2)
+                pts_s, weights_s = spline.gauss_points(self._keypoints(z_s, start_s, end_s), s.gauss_sub, s.gauss_nodes)
+                geometry = ca.Function("gauss_geometry", [z_s, start_s, end_s], [
+                    pts_s.T, weights_s, ca.jacobian(ca.vec(pts_s.T), z_s), ca.jacobian(weights_s, z_s)], {"cse": True})
+                pts_T, weights, J_pts, J_weights = geometry(z, start, end_nom)
+                n = pts_T.shape[1]
+                c_nodes, g_nodes = h.map(n)(pts_T, ca.repmat(w, 1, n), ca.repmat(p, 1, n))  # 1 x n, 2 x n
+                C = ca.mtimes(c_nodes, weights)
+                grad = ca.mtimes(ca.vec(g_nodes * ca.repmat(weights.T, 2, 1)).T, J_pts) + ca.mtimes(c_nodes, J_weights)
+                self.f_cost_and_gradient = ca.Function("spline_cost_and_gradient", [z, par], [C, grad.T],
+                                                       ["z", "par"], ["cost", "gradient"])
+                self._fused_cost = _CachedCost(self.f_cost_and_gradient, z.numel(), par.numel())
+                self._fused_solver = ca.nlpsol("spline_path_fused", "ipopt",
+                                               {"x": z, "p": par, "f": self._fused_cost(z), "g": g}, opts)
+
     # -- layout of the decision vector ----------------------------------------------------------
     def _keypoints(self, z, start, end_nom):
         s = self.settings
@@ -396,9 +446,13 @@ class SplinePathProblem:
         lbx, ubx = self.bounds(start, end)
         c0 = float(self.f_cost(self.decision_from_keypoints(P0), par))
         t0 = time.perf_counter()
-        sol = self.solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
+        solver = self.solver
+        if self._fused_solver is not None:
+            solver = self._fused_solver
+            self._fused_cost.set_parameters(par)
+        sol = solver(x0=z0, p=par, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
         elapsed = time.perf_counter() - t0
-        st = self.solver.stats()
+        st = solver.stats()
         status = str(st.get("return_status", "unknown"))
         z = np.asarray(sol["x"]).ravel()
         P = np.asarray(self.f_keypoints(z, par))
@@ -412,6 +466,84 @@ class SplinePathProblem:
             iterations=int(st.get("iter_count", -1)), solve_time_s=elapsed,
             length_initial_rad=spline.KeypointSpline(P0).length(), length_final_rad=spline.KeypointSpline(P).length(),
             weights={k: float(v) for k, v in zip(self.names, wv) if v > 0}, stats=stats)
+
+
+class _CachedCost(ca.Callback):
+    """z -> cost, for a fixed parameter vector (``set_parameters``), from a (z, par) -> (cost,
+    gradient) Function; the value and gradient of the last z are cached, and the Jacobian (the
+    gradient, for Ipopt) is served from the cache when Ipopt asks at the same z. The parameters
+    are bound, not an input, so derivatives in them are not available from an NLP built on this
+    (use the plain expression NLP for those)."""
+
+    def __init__(self, cost_and_gradient: ca.Function, n_z: int, n_par: int):
+        ca.Callback.__init__(self)
+        self._f = cost_and_gradient
+        self.n_z, self.n_par = n_z, n_par
+        self._par = None
+        self._key = None
+        self._value = self._gradient = None
+        self._jacobian = None  # keep the Jacobian callback alive (casadi holds a weak reference)
+        self.construct("spline_cost_cached", {})
+
+    def set_parameters(self, par):
+        self._par = np.asarray(par, float).reshape(-1)
+        self._key = None
+
+    def evaluate(self, z) -> tuple[float, np.ndarray]:
+        if self._par is None:
+            raise AnkleRehabError("internal: the cached spline cost was called before set_parameters")
+        z = np.asarray(z, float).reshape(-1)
+        key = z.tobytes()
+        if key != self._key:
+            c, g = self._f(z, self._par)
+            self._value, self._gradient, self._key = float(c), np.asarray(g, float).reshape(1, -1), key
+        return self._value, self._gradient
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n_z, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, 1)
+
+    def eval(self, arg):
+        return [self.evaluate(arg[0])[0]]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jacobian = _CachedGradient(self, name, opts)
+        return self._jacobian
+
+
+class _CachedGradient(ca.Callback):
+    """The Jacobian (1 x n_z) of a _CachedCost, from its cache."""
+
+    def __init__(self, cost: _CachedCost, name: str, opts: dict):
+        ca.Callback.__init__(self)
+        self._cost = cost
+        self.construct(name, opts)
+
+    def get_n_in(self):
+        return 2  # z and the nominal output
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self._cost.n_z, 1) if i == 0 else ca.Sparsity.dense(1, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, self._cost.n_z)
+
+    def eval(self, arg):
+        return [self._cost.evaluate(arg[0])[1]]
 
 
 # --- from a path to a timed trajectory -------------------------------------------------------------

@@ -49,3 +49,44 @@ def test_some_muscles_are_taut_so_the_test_means_something(model):
     # at end range several passive MTUs carry force: the IFT branch is exercised above
     f_mus = np.asarray(model.f_static(np.radians([-35.0, -25.0]), model.p_nominal)[1]).ravel()
     assert np.count_nonzero(f_mus > 1.0) >= 2
+
+
+@pytest.fixture(scope="module")
+def small_model():
+    """The real model data reduced to the Table 6.3 ligaments and three muscles (a few seconds to
+    compile at -O0), so the compiled paths run in the suite."""
+    from biomech.model import build_model, load_model_constants
+    from geometry.anatomy import load_default_anatomy
+    from geometry.attachments import load_attachments
+
+    att = load_attachments()
+    keep = {"ATaFL", "CFL", "LTaCL", "PTaFL", "SOL", "TIBANT", "PERLONG"}
+    for name in att.names:
+        if name not in keep:
+            att = att.remove_element(name)
+    return build_model(load_default_anatomy(), att, load_model_constants())
+
+
+def test_fused_cost_and_gradient_solve_is_the_plain_solve(small_model, tmp_path):
+    """The compiled problem's fused (cost, gradient) callback solve takes the same iterates as the
+    plain expression NLP: same iterations, same optimum; its gradient is the casadi gradient."""
+    plain = SP.SplinePathProblem(small_model)
+    fast = SP.SplinePathProblem(small_model, compiled=True, cache_dir=tmp_path)
+    assert fast.compiled and fast.f_cost_and_gradient is not None
+    end = (np.radians(30.0), np.radians(15.0))
+    a, b = plain.solve(end=end), fast.solve(end=end)
+    assert a.success and b.success and b.iterations == a.iterations
+    assert b.cost_final == pytest.approx(a.cost_final, rel=1e-10)
+    np.testing.assert_allclose(b.keypoints, a.keypoints, rtol=0, atol=1e-8)
+    par = plain.parameters((0.0, 0.0), end, SP.TABLE_6_3_WEIGHTS)
+    grad_plain = plain.solver.get_function("nlp_grad_f")
+    for P in (a.keypoints_initial, a.keypoints):
+        z = plain.decision_from_keypoints(P)
+        c, g = fast.f_cost_and_gradient(z, par)
+        f_ref, g_ref = grad_plain(z, par)
+        assert float(c) == pytest.approx(float(f_ref), rel=1e-12)
+        np.testing.assert_allclose(np.asarray(g).ravel(), np.asarray(g_ref).ravel(), rtol=1e-9, atol=1e-12)
+    # a second solve with other parameters does not reuse the first one's cached values
+    p2 = small_model.p_nominal * 1.02
+    a2, b2 = plain.solve(end=end, p=p2), fast.solve(end=end, p=p2)
+    assert b2.cost_final == pytest.approx(a2.cost_final, rel=1e-10) and b2.cost_final != pytest.approx(b.cost_final)
