@@ -42,7 +42,7 @@ def bench_table63(model, repeats=3):
     plain = SP.SplinePathProblem(model)
     par = plain.parameters(SP.TABLE_6_3_START, SP.TABLE_6_3_END, SP.TABLE_6_3_WEIGHTS)
     lbx, ubx = plain.bounds(SP.TABLE_6_3_START, SP.TABLE_6_3_END)
-    f = lambda x: float(plain.f_cost(x, par))  # noqa: E731  identical cost
+    f = lambda x: float(plain.f_cost(x, par))  # noqa: E731  identical cost (the NLP's objective)
     nlp_g = plain.solver.get_function("nlp_g")
     gf = lambda x: np.asarray(nlp_g(x, par)).ravel()  # noqa: E731  identical constraints
     # only the finite sides (an infinite bound would give inf - inf = nan in SLSQP's differences)
@@ -73,9 +73,9 @@ def bench_table63(model, repeats=3):
     return {"first_build_s": first_build, "compiled_now": compiled_now, "compiled": pr.compiled, "build_s": build,
             "cold_s": t_cold, "warm_s": t_warm, "ours_iter": res.iterations, "warm_iter": res_w.iterations,
             "ours_cost": res.cost_final, "warm_cost": res_w.cost_final, "ours_status": res.status, "C0": res.cost_initial,
-            "slsqp_s": t_slsqp, "slsqp_iter": int(sl.nit), "slsqp_cost": float(sl.fun),
+            "slsqp_s": t_slsqp, "slsqp_iter": int(sl.nit), "slsqp_cost": float(plain.f_cost_exact(sl.x, par)),
             "slsqp_success": bool(sl.success), "slsqp_compiled_s": t_slsqp_c, "slsqp_compiled_iter": int(sl_c.nit),
-            "slsqp_compiled_cost": float(sl_c.fun), "end_deg": np.degrees(res.end_rad).tolist()}
+            "slsqp_compiled_cost": float(plain.f_cost_exact(sl_c.x, par)), "end_deg": np.degrees(res.end_rad).tolist()}
 
 
 def bench_collocation(model, N=100):

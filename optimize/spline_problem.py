@@ -73,10 +73,18 @@ class SplineSettings:
     hessian: str = "limited-memory"
     # quasi-Newton memory: Ipopt's default 6 takes ~66 iterations on Table 6.3, 20 takes ~31 (same optimum)
     lbfgs_history: int = 20
+    # [EXTENSION] strain width of the smooth ligament slack/taut switch inside the NLP
+    # (``AnkleModel.with_ligament_smoothing``; 0: the exact law). With the exact law the cost has a
+    # kink wherever a ligament goes slack and Ipopt can cycle until its iteration limit (e.g. to
+    # (-20, 10) or (-25, -20) deg); at 1e-3 those converge and the optimum's exact-law cost equals
+    # the exact-law optimum to ~1e-5. Reported costs are always the exact law's.
+    ligament_smoothing: float = 1e-3
 
     def __post_init__(self):
         if not isinstance(self.n_segments, int) or self.n_segments < 2:
             raise AnkleRehabError(f"segments = {self.n_segments!r}: need an integer >= 2 (the thesis uses 4)")
+        if not (math.isfinite(self.ligament_smoothing) and self.ligament_smoothing >= 0):
+            raise AnkleRehabError(f"ligament_smoothing = {self.ligament_smoothing!r}: need a finite strain width >= 0")
         if not isinstance(self.lbfgs_history, int) or self.lbfgs_history < 1:
             raise AnkleRehabError(f"lbfgs_history = {self.lbfgs_history!r}: need an integer >= 1")
         if self.hessian not in ("exact", "limited-memory"):
@@ -290,7 +298,10 @@ class SplinePathProblem:
         w = ca.MX.sym("w", self.n_w)
         p = ca.MX.sym("p", self.n_p)
         P = self._keypoints(z, start, end_nom)
-        self.f_point = integrand_function(model)
+        # the NLP's model: the same data with the smooth ligament switch (stand-ins have none)
+        smooth = s.ligament_smoothing > 0 and hasattr(model, "with_ligament_smoothing")
+        self.nlp_model = model.with_ligament_smoothing(s.ligament_smoothing) if smooth else model
+        self.f_point = integrand_function(self.nlp_model)
         self.compiled = False
         if compiled and s.hessian == "limited-memory":
             from anklerehab.compiled import compiled_function
@@ -299,14 +310,17 @@ class SplinePathProblem:
             # locals otherwise make gcc need many GB; the reverse derivative
             # (through the muscle equilibrium by the IFT) is the exact gradient, all a quasi-Newton
             # Ipopt needs
-            f_c = compiled_function(self.f_point, derivatives=_ift_reverse(model, self.f_point), opt="-O2",
+            f_c = compiled_function(self.f_point, derivatives=_ift_reverse(self.nlp_model, self.f_point), opt="-O2",
                                     codegen={"avoid_stack": True}, cache_dir=cache_dir)
             self.compiled = f_c is not self.f_point
             self.f_point = f_c
         cost, mid, integrand, dgam = path_cost(model, P, w, p, s, self.f_point)
-        # the thesis's rule is always available for reporting, whichever quadrature is optimised
+        # reports use the exact law: the NLP's quadrature, and the thesis's rule whichever
+        # quadrature is optimised
+        f_exact = integrand_function(model) if self.nlp_model is not model else self.f_point
+        cost_exact = path_cost(model, P, w, p, s, f_exact)[0] if self.nlp_model is not model else cost
         cost_u, mid_u, integrand_u, dgam_u = path_cost(model, P, w, p, SplineSettings(
-            n_segments=N, quadrature="uniform_length", n_quadrature=s.n_quadrature, n_sub=s.n_sub), self.f_point)
+            n_segments=N, quadrature="uniform_length", n_quadrature=s.n_quadrature, n_sub=s.n_sub), f_exact)
 
         g, self.lbg, self.ubg = [], [], []
         dist2 = [ca.sumsqr(P[N, :] - P[j, :]) for j in range(N + 1)]
@@ -330,7 +344,8 @@ class SplinePathProblem:
         g = ca.vertcat(*g) if g else ca.MX.zeros(0, 1)
 
         par = ca.vertcat(start, end_nom, w, p)
-        self.f_cost = ca.Function("spline_cost", [z, par], [cost])
+        self.f_cost = ca.Function("spline_cost", [z, par], [cost])  # the NLP's objective
+        self.f_cost_exact = ca.Function("spline_cost_exact_law", [z, par], [cost_exact])
         self.f_keypoints = ca.Function("keypoints", [z, par], [P])
         self.f_cost_uniform = ca.Function("spline_cost_uniform_length", [z, par], [cost_u])
         self.f_profile = ca.Function("cost_profile", [z, par], [mid_u, integrand_u, dgam_u])
@@ -350,10 +365,10 @@ class SplinePathProblem:
         # (the plain expression NLP) stays for everything else, e.g. its derivatives in p.
         self.f_cost_and_gradient = None
         self._fused_solver = None
-        if self.compiled and s.quadrature == "gauss" and _ift_reverse(model, self.f_point) != "reverse":
+        if self.compiled and s.quadrature == "gauss" and _ift_reverse(self.nlp_model, self.f_point) != "reverse":
             from anklerehab.compiled import compiled_function
 
-            h_sx = integrand_value_and_gradient(model)
+            h_sx = integrand_value_and_gradient(self.nlp_model)
             h = compiled_function(h_sx, opt="-O2", codegen={"avoid_stack": True}, cache_dir=cache_dir)
             if h is not h_sx:
                 # the spline geometry and its derivatives as one small SX function: node positions
@@ -444,7 +459,7 @@ class SplinePathProblem:
         P0 = spline.straight_keypoints(start, end, self.settings.n_segments)
         z0 = self.decision_from_keypoints(P0 if initial is None else initial)
         lbx, ubx = self.bounds(start, end)
-        c0 = float(self.f_cost(self.decision_from_keypoints(P0), par))
+        c0 = float(self.f_cost_exact(self.decision_from_keypoints(P0), par))
         t0 = time.perf_counter()
         solver = self.solver
         if self._fused_solver is not None:
@@ -456,11 +471,13 @@ class SplinePathProblem:
         status = str(st.get("return_status", "unknown"))
         z = np.asarray(sol["x"]).ravel()
         P = np.asarray(self.f_keypoints(z, par))
-        cf = float(sol["f"])
+        cost_nlp = float(sol["f"])
+        cf = float(self.f_cost_exact(z, par)) if self.nlp_model is not self.model else cost_nlp
         ok = bool(st.get("success", False)) and status in SUCCESS_STATUSES and math.isfinite(cf)
         stats = {"solver": "ipopt", "return_status": status, "iterations": int(st.get("iter_count", -1)),
                  "t_wall_total_s": float(st.get("t_wall_total", elapsed)), "success": ok,
-                 "n_variables": int(z.size), "n_constraints": int(self.lbg.size)}
+                 "n_variables": int(z.size), "n_constraints": int(self.lbg.size),
+                 "cost_nlp": cost_nlp, "ligament_smoothing": float(getattr(self.nlp_model, "ligament_smoothing", 0.0))}
         return SplineResult(
             status=status, success=ok, keypoints_initial=P0, keypoints=P, cost_initial=c0, cost_final=cf,
             iterations=int(st.get("iter_count", -1)), solve_time_s=elapsed,
