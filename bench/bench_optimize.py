@@ -1,7 +1,8 @@
 """Benchmarks of optimize/: the Table 6.3 problem (ours: Ipopt with exact CasADi gradients through
-the compiled integrand vs scipy SLSQP with finite-difference gradients on the plain casadi cost,
-the approach of the thesis's fmincon; identical cost, start and constraints), and collocation
-N = 100, cold solve and warm re-solve for a new target. Times are best of 3."""
+the compiled integrand, cost and gradient fused per point, vs scipy SLSQP with finite-difference
+gradients on the plain casadi cost, the approach of the thesis's fmincon; identical NLP objective,
+start and constraints; the costs printed are the exact ligament law's), and collocation N = 100,
+cold solve and warm re-solve for a new target. Times are best of 3."""
 from __future__ import annotations
 
 import math

@@ -503,17 +503,18 @@ class _CachedCost(ca.Callback):
         self.construct("spline_cost_cached", {})
 
     def set_parameters(self, par):
-        self._par = np.asarray(par, float).reshape(-1)
+        self._par = ca.DM(np.asarray(par, float).reshape(-1))
         self._key = None
 
-    def evaluate(self, z) -> tuple[float, np.ndarray]:
+    def evaluate(self, z):
+        """(cost, gradient 1 x n_z) at z, as casadi DM (no numpy round trip in Ipopt's loop)."""
         if self._par is None:
             raise AnkleRehabError("internal: the cached spline cost was called before set_parameters")
-        z = np.asarray(z, float).reshape(-1)
-        key = z.tobytes()
+        z = z if isinstance(z, ca.DM) else ca.DM(np.asarray(z, float).reshape(-1))
+        key = z.nonzeros()
         if key != self._key:
-            c, g = self._f(z, self._par)
-            self._value, self._gradient, self._key = float(c), np.asarray(g, float).reshape(1, -1), key
+            c, g = self._f.call([z, self._par])
+            self._value, self._gradient, self._key = c, g.T, key
         return self._value, self._gradient
 
     def get_n_in(self):
