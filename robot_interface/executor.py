@@ -524,6 +524,20 @@ class ExecutionResult:
             extra["rms_error_true_deg"] = {"x": float(r[0]), "y": float(r[1]), "z": float(r[2])}
             est = np.degrees(np.max(np.abs(L["theta_true"] - L["theta"]), axis=0))
             extra["max_estimation_error_deg"] = {"x": float(est[0]), "y": float(est[1]), "z": float(est[2])}
+        it = L.get("iteration")
+        if it is not None and it.size and int(np.max(it)) > 0:
+            # a learning controller is judged by the error of each repetition
+            def by_repetition(errors):
+                out = []
+                for i in range(int(np.max(it)) + 1):
+                    sel = (it == i) & run
+                    r_i = np.degrees(np.sqrt(np.mean(errors[sel] ** 2, axis=0))) if sel.any() else np.full(3, np.nan)
+                    out.append({"x": float(r_i[0]), "y": float(r_i[1]), "z": float(r_i[2])})
+                return out
+
+            extra["rms_error_by_repetition_deg"] = by_repetition(err)
+            if "theta_true" in L:
+                extra["rms_error_true_by_repetition_deg"] = by_repetition(L["theta_d"] - L["theta_true"])
         dt = float(self.settings.get("control_period_s", 0.003))
         # work on the foot (J): net, and its positive (energy put in) and negative (energy taken out)
         # parts; the robot's own estimate from the load cells (tau_int . theta_dot: its moment about

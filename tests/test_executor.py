@@ -82,6 +82,16 @@ def test_other_controllers_run_safely(robot, plan, model, controller):
         it = res.log["iteration"]
         e = np.linalg.norm(res.log["theta_d"] - res.log["theta"], axis=1)
         assert np.sqrt(np.mean(e[it == 1] ** 2)) < np.sqrt(np.mean(e[it == 0] ** 2))
+        # the summary reports each repetition's error; together they make up the overall one
+        s = res.summary()
+        per = s["rms_error_by_repetition_deg"]
+        assert len(per) == 2
+        n_i = [np.count_nonzero(it == i) for i in range(2)]
+        for ax in "xyz":
+            total = np.sqrt(sum(n * r[ax] ** 2 for n, r in zip(n_i, per)) / sum(n_i))
+            assert total == pytest.approx(s["rms_error_deg"][ax], rel=1e-9)
+    else:
+        assert "rms_error_by_repetition_deg" not in res.summary()
 
 
 @pytest.mark.parametrize("mode", ["assisted", "active", "resistive"])
