@@ -4,15 +4,9 @@ motion (thesis Table 3.1 maxima: plantarflexion 45.75, dorsiflexion 29.8, invers
 import numpy as np
 import pytest
 
-from biomech.model import build_default_model
 from biomech.simulate import ACTIVATION_CASES, equilibrium_pose, simulate_activation
 
 TABLE_3_1_MAX_DEG = {"plantarflexion": 45.75, "dorsiflexion": 29.8, "inversion": 22.0, "eversion": 17.0}
-
-
-@pytest.fixture(scope="module")
-def model():
-    return build_default_model()
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,6 @@ import pytest
 
 from anklerehab.errors import AnkleRehabError
 from biomech import kinematics as kin
-from biomech.model import build_default_model
 from robot_interface import force_control as fc
 from robot_interface import identification as ident
 from robot_interface.actuators import load_actuator_data
@@ -17,11 +16,6 @@ from robot_interface.ankle_environment import (CH7_THETA_A, CH7_THETA_S, AnkleEn
                                                compare_passive_trials, design_model_gain_schedule)
 from robot_interface.variable_impedance import (H_as, H_theta, euler_xyz_from_joint, rigid_direction,
                                                 task_space_compliance)
-
-
-@pytest.fixture(scope="module")
-def model():
-    return build_default_model()
 
 
 @pytest.fixture(scope="module")

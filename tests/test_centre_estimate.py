@@ -9,23 +9,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from anklerehab.cli import main
 from robot_interface.cli_execute import run_execute
 
 OFFSET_M = (0.0, 0.006, 0.008)
 
 
 @pytest.fixture(scope="module")
-def model():
-    from biomech.model import build_default_model
-    return build_default_model()
-
-
-@pytest.fixture(scope="module")
-def plan_path(tmp_path_factory):
-    path = tmp_path_factory.mktemp("plan") / "plan.json"
-    main(["plan", "--from", "0,0", "--to", "12,6", "--duration", "1.0", "--out", str(path)])
-    return path
+def plan_path(cli_plan):
+    return cli_plan("12,6")
 
 
 def test_misplaced_ankle_centre_is_identified_online_and_tracking_improves(plan_path, model, tmp_path):

@@ -16,12 +16,6 @@ TARGET = (math.radians(15), math.radians(8))
 
 
 @pytest.fixture(scope="module")
-def model():
-    from biomech.model import build_default_model
-    return build_default_model()
-
-
-@pytest.fixture(scope="module")
 def platform():
     from robot_interface.platform import default_platform
     return default_platform()[1]

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 from anklerehab.errors import AnkleRehabError
 from optimize import plan as P
 from robot_interface.driver import Driver, FaultInjectingDriver, FaultSpec, Measurements, SimulatedRobot
-from test_executor import make_plan, model, plan, robot  # noqa: F401  (fixtures)
+from test_executor import make_plan, plan, robot  # noqa: F401  (fixtures; model from conftest)
 from test_impedance import ForceControlledPlant
 
 

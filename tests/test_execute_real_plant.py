@@ -13,22 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from anklerehab.cli import main
 from robot_interface.cli_execute import make_simulated_robot, run_execute
 from robot_interface.driver import FaultInjectingDriver, FaultSpec
 
 
 @pytest.fixture(scope="module")
-def model():
-    from biomech.model import build_default_model
-    return build_default_model()
-
-
-@pytest.fixture(scope="module")
-def plan_path(tmp_path_factory):
-    path = tmp_path_factory.mktemp("plan") / "plan.json"
-    main(["plan", "--from", "0,0", "--to", "6,3", "--duration", "1.0", "--out", str(path)])
-    return path
+def plan_path(cli_plan):
+    return cli_plan("6,3")
 
 
 class Recorder:

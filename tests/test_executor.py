@@ -19,12 +19,6 @@ from test_impedance import ForceControlledPlant
 
 
 @pytest.fixture(scope="session")
-def model():
-    from biomech.model import build_default_model
-    return build_default_model()
-
-
-@pytest.fixture(scope="session")
 def robot():
     data, plat = default_platform()
     return plat, PlatformDynamics(plat, data.dynamics)

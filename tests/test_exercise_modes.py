@@ -16,16 +16,8 @@ from robot_interface.cli_execute import run_execute
 
 
 @pytest.fixture(scope="module")
-def model():
-    from biomech.model import build_default_model
-    return build_default_model()
-
-
-@pytest.fixture(scope="module")
-def plan_path(tmp_path_factory):
-    path = tmp_path_factory.mktemp("plan") / "plan.json"
-    main(["plan", "--from", "0,0", "--to", "12,6", "--duration", "1.0", "--out", str(path)])
-    return path
+def plan_path(cli_plan):
+    return cli_plan("12,6")
 
 
 _RUNS: dict = {}

@@ -9,14 +9,8 @@ import pytest
 from anklerehab.errors import AnkleRehabError
 from biomech import exudyn_model as em
 from biomech import simulate
-from biomech.model import build_default_model
 
 TOL_DEG = 0.5
-
-
-@pytest.fixture(scope="module")
-def model():
-    return build_default_model()
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import pytest
 from robot_interface.driver import FaultInjectingDriver, FaultSpec, SimulatedRobot
 from robot_interface.executor import ExecutionSettings, PlanOutsideEnvelope, execute
 from robot_interface.safety import SafetyLimits
-from test_executor import make_plan, model, plan, robot  # noqa: F401  (fixtures)
+from test_executor import make_plan, plan, robot  # noqa: F401  (fixtures; model from conftest)
 from test_impedance import ForceControlledPlant
 
 

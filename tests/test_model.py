@@ -5,14 +5,9 @@ import pytest
 
 from anklerehab.errors import ModelRangeError
 from biomech import ligament
-from biomech.model import build_default_model, build_model, load_model_constants
+from biomech.model import build_model, load_model_constants
 
 RNG = np.random.default_rng(12)
-
-
-@pytest.fixture(scope="module")
-def model():
-    return build_default_model()
 
 
 def random_poses(model, n):

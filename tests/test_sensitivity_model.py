@@ -9,11 +9,6 @@ model_mod = pytest.importorskip("biomech.model")
 
 
 @pytest.fixture(scope="module")
-def model():
-    return model_mod.build_default_model()
-
-
-@pytest.fixture(scope="module")
 def problem(model):
     return sens.problem_from_model(model)
 

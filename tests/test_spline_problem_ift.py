@@ -4,13 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from biomech.model import build_default_model
 from optimize import spline_problem as SP
-
-
-@pytest.fixture(scope="module")
-def model():
-    return build_default_model()
 
 
 @pytest.fixture(scope="module")
