@@ -55,6 +55,16 @@ def sha256_file(path: str | os.PathLike) -> str:
     return digest.hexdigest()
 
 
+def read_text(path: str | os.PathLike, what: str = "data file") -> str:
+    """The UTF-8 text of a file; a missing or unreadable one is a ``DataFileError`` naming it."""
+    from anklerehab.errors import DataFileError
+
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DataFileError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+
+
 def read_yaml(path: str | os.PathLike, what: str = "data file"):
     """Parse a YAML file, turning a missing, unreadable or corrupt file into one ``DataFileError``
     that names the file (callers validate the content)."""
@@ -63,10 +73,7 @@ def read_yaml(path: str | os.PathLike, what: str = "data file"):
     from anklerehab.errors import DataFileError
 
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DataFileError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    text = read_text(path, what)
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:

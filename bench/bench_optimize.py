@@ -43,7 +43,6 @@ def bench_table63(model, repeats=3):
     plain = SP.SplinePathProblem(model)
     par = plain.parameters(SP.TABLE_6_3_START, SP.TABLE_6_3_END, SP.TABLE_6_3_WEIGHTS)
     lbx, ubx = plain.bounds(SP.TABLE_6_3_START, SP.TABLE_6_3_END)
-    f = lambda x: float(plain.f_cost(x, par))  # noqa: E731  identical cost (the NLP's objective)
     nlp_g = plain.solver.get_function("nlp_g")
     gf = lambda x: np.asarray(nlp_g(x, par)).ravel()  # noqa: E731  identical constraints
     # only the finite sides (an infinite bound would give inf - inf = nan in SLSQP's differences)
@@ -52,25 +51,19 @@ def bench_table63(model, repeats=3):
             {"type": "ineq", "fun": lambda x: (gf(x) - plain.lbg)[lo]}]
     z0 = plain.decision_from_keypoints(res.keypoints_initial)
 
-    def slsqp():
-        t = time.perf_counter()
-        sl = minimize(f, z0, method="SLSQP", bounds=list(zip(lbx, ubx)), constraints=cons,
-                      options={"maxiter": 300, "ftol": 1e-9})
-        return time.perf_counter() - t, sl
+    def slsqp(problem):
+        """SLSQP with finite differences on ``problem``'s NLP objective (identical cost)."""
+        def run():
+            t = time.perf_counter()
+            sl = minimize(lambda x: float(problem.f_cost(x, par)), z0, method="SLSQP", bounds=list(zip(lbx, ubx)),
+                          constraints=cons, options={"maxiter": 300, "ftol": 1e-9})
+            return time.perf_counter() - t, sl
+        return _best(run, repeats)
 
-    t_slsqp, sl = _best(slsqp, repeats)
-
+    t_slsqp, sl = slsqp(plain)
     # the same SLSQP on our compiled cost: separates what compilation gives from what exact
     # derivatives and Ipopt give
-    fc = lambda x: float(pr.f_cost(x, par))  # noqa: E731
-
-    def slsqp_compiled():
-        t = time.perf_counter()
-        s2 = minimize(fc, z0, method="SLSQP", bounds=list(zip(lbx, ubx)), constraints=cons,
-                      options={"maxiter": 300, "ftol": 1e-9})
-        return time.perf_counter() - t, s2
-
-    t_slsqp_c, sl_c = _best(slsqp_compiled, repeats)
+    t_slsqp_c, sl_c = slsqp(pr)
     return {"first_build_s": first_build, "compiled_now": compiled_now, "compiled": pr.compiled, "build_s": build,
             "cold_s": t_cold, "warm_s": t_warm, "ours_iter": res.iterations, "warm_iter": res_w.iterations,
             "ours_cost": res.cost_final, "warm_cost": res_w.cost_final, "ours_status": res.status, "C0": res.cost_initial,

@@ -29,7 +29,7 @@ import numpy as np
 
 from anklerehab import __version__
 from anklerehab.errors import AnkleRehabError, DataFileError
-from anklerehab.io import write_json_atomic
+from anklerehab.io import read_text, write_json_atomic
 
 PLAN_SCHEMA_NAME = "anklerehab.exercise_plan"
 PLAN_VERSION = 1
@@ -329,10 +329,7 @@ def load_plan(path, platform: PlatformKinematics | None = None) -> dict:
     """Read and check a plan: JSON, schema name and version, JSON schema, content hash, then
     consistency (time, sizes, limits, rates, actuator lengths against IK when a platform is given)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DataFileError(f"{path}: cannot read plan ({exc.strerror})") from None
+    text = read_text(path, "plan")
     try:
         plan = json.loads(text)
     except json.JSONDecodeError as exc:

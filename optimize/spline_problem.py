@@ -246,12 +246,18 @@ def integrand_value_and_gradient(model) -> ca.Function:
                        {"cse": True})
 
 
+def _ift_applies(model) -> bool:
+    """The IFT derivatives need muscles and the model's statics for given muscle forces
+    (stand-in models have neither)."""
+    return bool(len(model.muscle_names)) and getattr(model, "f_static_given_f_mus", None) is not None
+
+
 def _ift_reverse(model, f_point):
-    """The derivative option for compiling the integrand: the IFT reverse when the model has
-    muscles and exposes its statics for given muscle forces, else casadi's own reverse."""
+    """The derivative option for compiling the integrand: the IFT reverse where it applies, else
+    casadi's own reverse."""
     from anklerehab.compiled import CustomDerivatives
 
-    if not len(model.muscle_names) or getattr(model, "f_static_given_f_mus", None) is None:
+    if not _ift_applies(model):
         return "reverse"
 
     # the key: the code that builds the derivative (f_point's own serialization covers the model)
@@ -365,7 +371,7 @@ class SplinePathProblem:
         # (the plain expression NLP) stays for everything else, e.g. its derivatives in p.
         self.f_cost_and_gradient = None
         self._fused_solver = None
-        if self.compiled and s.quadrature == "gauss" and _ift_reverse(self.nlp_model, self.f_point) != "reverse":
+        if self.compiled and s.quadrature == "gauss" and _ift_applies(self.nlp_model):
             from anklerehab.compiled import compiled_function
 
             h_sx = integrand_value_and_gradient(self.nlp_model)
@@ -384,7 +390,7 @@ class SplinePathProblem:
                 grad = ca.mtimes(ca.vec(g_nodes * ca.repmat(weights.T, 2, 1)).T, J_pts) + ca.mtimes(c_nodes, J_weights)
                 self.f_cost_and_gradient = ca.Function("spline_cost_and_gradient", [z, par], [C, grad.T],
                                                        ["z", "par"], ["cost", "gradient"])
-                self._fused_cost = _CachedCost(self.f_cost_and_gradient, z.numel(), par.numel())
+                self._fused_cost = _CachedCost(self.f_cost_and_gradient, z.numel())
                 self._fused_solver = ca.nlpsol("spline_path_fused", "ipopt",
                                                {"x": z, "p": par, "f": self._fused_cost(z), "g": g}, opts)
 
@@ -492,10 +498,10 @@ class _CachedCost(ca.Callback):
     are bound, not an input, so derivatives in them are not available from an NLP built on this
     (use the plain expression NLP for those)."""
 
-    def __init__(self, cost_and_gradient: ca.Function, n_z: int, n_par: int):
+    def __init__(self, cost_and_gradient: ca.Function, n_z: int):
         ca.Callback.__init__(self)
         self._f = cost_and_gradient
-        self.n_z, self.n_par = n_z, n_par
+        self.n_z = n_z
         self._par = None
         self._key = None
         self._value = self._gradient = None
