@@ -181,6 +181,26 @@ def test_static_robust_over_gait2392_parameter_ranges():
     assert np.abs(ft - fpe).max() < 1e-11
 
 
+def test_static_solver_converged_for_perturbed_parameters():
+    """The unrolled solve has a fixed number of steps: it must reach the root to rounding for any
+    plausible muscle (gait2392 parameters each scaled by 0.6-1.4), compared with a solve of many
+    more steps and with the (5.15) balance."""
+    reference = mu._build_static_solver(40)
+    rng = np.random.default_rng(7)
+    base = np.array([(0.060, 0.390, 0.2967), (0.05, 0.25, 0.4363), (0.031, 0.31, 0.2094),
+                     (0.098, 0.223, 0.0873), (0.079, 0.1, 0.2269), (0.102, 0.345, 0.1396)])
+    for _ in range(40):
+        lo, lts, pen = base[rng.integers(len(base))] * rng.uniform(0.6, 1.4, 3)
+        c = np.cos(pen)
+        l_mt = np.concatenate([lts + lo * c * (1 + np.geomspace(1e-12, 1e-2, 30)),
+                               np.linspace(lts + lo * c, 1.08 * lts + 1.8 * lo * c, 300)])
+        l_ce = mu.static_passive_fiber_length(l_mt, 1.0, lo, lts, pen)
+        l_ref = np.asarray(reference(l_mt[None, :], lo, lts, pen)[0]).ravel()
+        assert np.abs(l_ce - l_ref).max() < 1e-12 * lo
+        ft = mu.tendon_force(l_mt, l_ce, 1.0, lts, pen)
+        assert np.abs(ft - mu.passive_force_length(l_ce / lo) * c).max() < 1e-11
+
+
 def test_static_exact_derivatives_equal_finite_differences():
     p = ca.MX.sym("p", 5)  # l_mt, F_max, l_opt, l_ts, pennation
     F = mu.static_passive_force(p[0], p[1], p[2], p[3], p[4])
