@@ -512,6 +512,14 @@ class CoupledPlant:
         return F, None
 
     # ---- stepping -----------------------------------------------------------------------------
+    def _solve_until(self, end: float):
+        """Run the persistent Exudyn solver (and the current pre-step function) up to ``end`` s;
+        Exudyn's result (False: no convergence). Raises what Exudyn raises."""
+        self.settings.timeIntegration.endTime = end  # Exudyn's InitializeStep may re-read it from the settings
+        self.solver.it.endTime = end
+        with _quiet(self.exu):
+            return self.solver.SolveSteps(self.mbs, self.settings)
+
     def step(self, actuator_forces) -> dict:
         """Apply ``actuator_forces`` (4,) N (held, zero-order) for one control period; return the
         measurements at its end. A bad command or a rod past its stroke is a safe stop (logged in
@@ -569,12 +577,8 @@ class CoupledPlant:
     def _advance_solve_steps(self) -> bool:
         """One control period with the persistent solver (the pre-step function commits the element
         states every step). False (and a safe stop) when the solver fails."""
-        end = (self._periods + 1) * self.control_period
-        self.settings.timeIntegration.endTime = end  # Exudyn's InitializeStep may re-read it from the settings
-        self.solver.it.endTime = end
         try:
-            with _quiet(self.exu):
-                ok = self.solver.SolveSteps(self.mbs, self.settings)
+            ok = self._solve_until((self._periods + 1) * self.control_period)
         except Exception as exc:  # Exudyn raises on Newton failure / user function errors
             self._safe_stop("solver", f"Exudyn step failed at t = {self.time:.4f} s: {exc}")
             return False
@@ -651,11 +655,8 @@ class CoupledPlant:
 
         end = n_periods * self.control_period
         self.mbs.SetPreStepUserFunction(pre_step)
-        self.settings.timeIntegration.endTime = end
-        self.solver.it.endTime = end
         try:
-            with _quiet(self.exu):
-                ok = self.solver.SolveSteps(self.mbs, self.settings)
+            ok = self._solve_until(end)
             if ok is False and not self.stopped:
                 self._safe_stop("solver", f"Exudyn solve did not converge near t = {self.time:.4f} s")
         except Exception as exc:
@@ -807,13 +808,9 @@ class _StepWorker:
 
     def _run(self) -> None:
         p = self.plant
-        end = HORIZON_STEPS * p.config.step
         p.mbs.SetPreStepUserFunction(self._pre_step)
-        p.settings.timeIntegration.endTime = end
-        p.solver.it.endTime = end
         try:
-            with _quiet(p.exu):
-                ok = p.solver.SolveSteps(p.mbs, p.settings)
+            ok = p._solve_until(HORIZON_STEPS * p.config.step)
             if ok is False and not self.stopping:
                 self.error = "Exudyn solve did not converge"
         except Exception as exc:  # Newton failure, user-function error
