@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import io
+import textwrap
 from pathlib import Path
 
 import click
@@ -158,7 +159,8 @@ def write_simulation_outputs(model, traj, muscles, out: Path, stem: str = "simul
         ax.plot(traj.time, euler_deg[:, i], label=name)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("foot Euler angle [deg]")
-    ax.set_title(f"Activation of {', '.join(muscles)} (cf. thesis Fig 6.3)")
+    # wrapped: six muscle names do not fit on one line of a 6-inch figure
+    ax.set_title(textwrap.fill(f"Activation of {', '.join(muscles)} (cf. thesis Fig 6.3)", 60), fontsize=10)
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
