@@ -42,11 +42,13 @@ def test_final_orientation_within_the_natural_range(finals, case):
 
 @pytest.mark.xfail(strict=True, reason=(
     "known disagreement with thesis 6.1.2: with all six plantarflexors fully active the foot ends near 55 deg "
-    "plantarflexion. At 45.75 deg the isometric full-activation moment of the case-A muscles is ~33 N m, ~18 N m "
-    "of it from SOL/GAS/FLEXDIG fibres shorter than 0.4 l_opt (SOL ~0.13 l_opt), where the gait2392 active "
-    "force-length curve of the spec keeps ~10 % of F_max (sarcomeres give none there); the passive restraint "
-    "at 45.75 deg is ~10 N m, already above the in-vivo passive moment of Riener & Edrich 1999 (~4 N m), so "
-    "stiffer ligaments would contradict Fig 6.1/6.2. A real foot is stopped there by bony contact, which the "
-    "model, like the thesis's, does not have"))
+    "plantarflexion (X Euler), beyond Table 3.1's 45.75 deg. At 45.75 deg the isometric full-activation moment of "
+    "the case-A muscles is ~33 N m, ~18 N m of it from SOL/GAS/FLEXDIG fibres shorter than 0.4 l_opt (SOL ~0.13 "
+    "l_opt), where the spec's OpenSim default active force-length curve keeps ~10 % of F_max. That tail is only part "
+    "of it: with the curve tapered to zero below Millard's 0.44 l_opt (a checked counterfactual, not the model) the "
+    "foot still ends at 49 deg. The passive restraint at 45.75 deg, ~10 N m, is already above the in-vivo passive "
+    "moment of Riener & Edrich 1999 (~4 N m), so stiffer ligaments would contradict Fig 6.1/6.2; in vivo, active "
+    "plantarflexion reaches ~50 deg (AAOS normal range) and the end is bony contact, which the model, like the "
+    "thesis's, does not have"))
 def test_plantarflexor_case_within_the_natural_range(finals):
     assert finals[1]["A"][0] <= TABLE_3_1_MAX_DEG["plantarflexion"]
