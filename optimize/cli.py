@@ -20,6 +20,70 @@ def _pair(text: str, option: str) -> tuple[float, float]:
     return math.radians(a), math.radians(s)
 
 
+def _points(text: str, option: str) -> list[tuple[float, float]]:
+    """'A,S;A,S;...' in degrees -> [(θa, θs) rad, ...]."""
+    parts = [t for t in text.split(";") if t.strip()]
+    if not parts:
+        raise AnkleRehabError(f"{option} = {text!r}: expected one or more poses 'A,S;A,S' in degrees")
+    return [_pair(t, option) for t in parts]
+
+
+EXERCISES = ("point_to_point", "waypoints", "dorsi_plantar", "inversion_eversion", "circumduction", "hold")
+DEFAULT_PEAK_SPEED_DEG_S = 20.0  # the default duration's peak path speed (also the spline method's)
+
+
+def build_exercise(kind: str, start, end, duration=None, via=None, amplitude=None, hold_s=None):
+    """The collocation exercise a ``plan`` command asks for (angles in rad, times in s). Without a
+    duration, the move takes a minimum-jerk time law's duration at a 20 deg/s peak path speed over
+    the waypoint polygon (at least 1 s); for ``hold`` that is the move and ``hold_s`` is added."""
+    from optimize import collocation as C
+    from optimize.spline_problem import min_jerk_duration
+
+    if kind not in EXERCISES:
+        raise AnkleRehabError(f"--exercise = {kind!r}: allowed {', '.join(EXERCISES)}")
+    if via and kind != "waypoints":
+        raise AnkleRehabError(f"--via is for --exercise waypoints, not {kind}")
+    if amplitude is not None and kind not in ("dorsi_plantar", "inversion_eversion", "circumduction"):
+        raise AnkleRehabError(f"--amplitude is for the cyclic exercises (dorsi_plantar, inversion_eversion, "
+                              f"circumduction), not {kind}")
+    if hold_s is not None and kind != "hold":
+        raise AnkleRehabError(f"--hold is for --exercise hold, not {kind}")
+
+    def timed(points):
+        if duration is not None:
+            return float(duration)
+        length = float(np.sum(np.linalg.norm(np.diff(np.asarray(points, float), axis=0), axis=1)))
+        return max(1.0, min_jerk_duration(length, math.radians(DEFAULT_PEAK_SPEED_DEG_S)))
+
+    if kind == "point_to_point":
+        return C.point_to_point(start, end, timed([start, end]))
+    if kind == "waypoints":
+        if not via:
+            raise AnkleRehabError("--exercise waypoints needs --via 'A,S;A,S' (the poses between --from and --to)")
+        pts = [start, *via, end]
+        return C.through_waypoints(pts, timed(pts))
+    if kind == "hold":
+        if hold_s is None or not (math.isfinite(hold_s) and hold_s > 0):
+            raise AnkleRehabError(f"--exercise hold needs --hold T, the hold time in s (> 0), got {hold_s!r}")
+        return C.hold_at_end_range(start, end, timed([start, end]), hold_s)
+    # cyclic, about --from
+    if amplitude is None:
+        raise AnkleRehabError(f"--exercise {kind} needs --amplitude A,S in degrees")
+    used = {"dorsi_plantar": (0,), "inversion_eversion": (1,), "circumduction": (0, 1)}[kind]
+    if any(not amplitude[i] > 0 for i in used):
+        raise AnkleRehabError(f"--amplitude = {np.degrees(amplitude).round(3).tolist()} deg: "
+                              f"{kind} needs a positive {' and '.join(('A', 'S')[i] for i in used)}")
+    probe = C.cyclic(kind, amplitude, 1.0, centre=start)
+    return C.cyclic(kind, amplitude, timed(probe.points), centre=start)
+
+
+def _load_limits(path, model):
+    from anklerehab.io import read_yaml
+    from optimize.collocation import limits_from_mapping
+
+    return limits_from_mapping(read_yaml(path, "limits file"), model, where=str(path))
+
+
 def _load_weights(path):
     import yaml
 
@@ -98,8 +162,12 @@ def _plots(out: Path, problem, result, start, end, weights):
 
 
 def run_plan(start, end, method="spline", segments=4, duration=None, weights=None, out=None,
-             period=None, model=None, platform=None, plots=True) -> dict:
-    """The ``plan`` command as a function: returns the JSON summary; writes the plan only on success."""
+             period=None, model=None, platform=None, plots=True, exercise="point_to_point", via=None,
+             amplitude=None, hold_s=None, limits=None, scheme="trapezoidal", intervals=None,
+             free_time=False) -> dict:
+    """The ``plan`` command as a function: returns the JSON summary; writes the plan only on success.
+    ``exercise`` other than point_to_point, ``limits`` (a collocation.Limits), ``scheme``,
+    ``intervals`` and ``free_time`` are for the collocation method."""
     from biomech.model import build_default_model
     from optimize import collocation as C
     from optimize import plan as PL
@@ -110,6 +178,16 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     period = PL.DEFAULT_CONTROL_PERIOD_S if period is None else period
     weights = SP.TABLE_6_3_WEIGHTS if weights is None else weights
     SP.weight_vector(model, weights)  # refuse bad weights before any work
+    if method not in ("spline", "collocation"):
+        raise AnkleRehabError(f"--method = {method!r}: allowed spline, collocation")
+    if method == "spline":
+        for given, option in ((exercise != "point_to_point", "--exercise " + str(exercise)), (limits is not None, "--limits"),
+                              (scheme != "trapezoidal", "--scheme"), (intervals is not None, "--intervals"),
+                              (free_time, "--free-time")):
+            if given:
+                raise AnkleRehabError(f"{option} needs --method collocation (the key-point spline of thesis 6.3 is "
+                                      "a point-to-point path with its own constraints)")
+    exercise_info = {"type": exercise, "method": method, "start_rad": list(start), "end_rad": list(end)}
     if method == "spline":
         free_end = (False, True) if (np.allclose(start, SP.TABLE_6_3_START) and np.allclose(end, SP.TABLE_6_3_END)) else (False, False)
         settings = SP.SplineSettings(n_segments=segments, end_free=free_end)
@@ -127,26 +205,30 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         limits = {"end_tolerance_rad": list(settings.end_tolerance_rad), "proximity_rad": settings.proximity_rad}
         stats = dict(res.stats, cost_initial=res.cost_initial, cost_final=res.cost_final,
                      keypoints_rad=res.keypoints.tolist())
-    elif method == "collocation":
-        T = duration if duration is not None else 4.0
-        ex = C.point_to_point(start, end, T)
-        problem = C.CollocationProblem(model, plat_obj(plat), ex, C.CollocationSettings(n_intervals=max(8 * segments, 30)))
-        res = problem.solve(ex, weights={k: v for k, v in weights.items()})
+    else:
+        ex = build_exercise(exercise, start, end, duration, via, amplitude, hold_s)
+        limits = C.Limits() if limits is None else limits
+        n_intervals = intervals if intervals is not None else max(8 * segments, 30, 10 * (len(ex.waypoints) - 1))
+        settings = C.CollocationSettings(n_intervals=n_intervals, scheme=scheme, free_time=free_time)
+        problem = C.CollocationProblem(model, plat_obj(plat), ex, settings)
+        res = problem.solve(ex, limits=limits, weights={k: v for k, v in weights.items()})
         # the cost of the straight-line minimum-jerk guess is the reference
-        summary = {"status": res.status, "success": res.success, "method": "collocation",
+        summary = {"status": res.status, "success": res.success, "method": "collocation", "exercise": exercise,
+                   "scheme": scheme, "n_intervals": n_intervals, "free_time": bool(free_time),
                    "cost_initial": res.cost_initial, "cost_final": res.cost, "iterations": res.iterations,
                    "solve_time_s": res.solve_time_s, "end_deg": np.degrees(res.q[-1]).tolist(),
+                   "waypoints_deg": np.degrees(ex.points).tolist(),
                    "exact_law": res.stats["exact_law"]}  # the optimum re-evaluated with the exact ligament law
         if not res.success:
             raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
         t, q, qd = PL.resample(res.t, res.q, res.qdot, period)
         impedance = PL.impedance_schedule([0.0, t[-1]])
-        limits = C.Limits().as_dict()
+        limits = limits.as_dict()
         stats = dict(res.stats, cost=res.cost, cost_initial=res.cost_initial)
-    else:
-        raise AnkleRehabError(f"--method = {method!r}: allowed spline, collocation")
+        exercise_info.update(waypoints_rad=ex.points.tolist(), cyclic=ex.cyclic,
+                             hold_s=ex.hold_fraction * res.duration_s, scheme=scheme, free_time=bool(free_time))
     plan = PL.build_plan(t, q, qd, model=model, platform=plat,
-                         exercise={"type": "point_to_point", "method": method, "start_rad": list(start), "end_rad": list(end)},
+                         exercise=exercise_info,
                          limits=limits, weights=weights, solver=stats, control_period_s=period, impedance=impedance)
     if out is not None:
         PL.save_plan(plan, out)
@@ -166,22 +248,50 @@ def plat_obj(plat):
 
 def register(group) -> None:
     @group.command("plan")
-    @click.option("--from", "from_", default="0,0", show_default=True, help="start pose A,S in degrees")
-    @click.option("--to", "to", default="40,25", show_default=True, help="target pose A,S in degrees")
+    @click.option("--from", "from_", default="0,0", show_default=True,
+                  help="start pose A,S in degrees (the centre of a cyclic exercise)")
+    @click.option("--to", "to", default=None, help="target pose A,S in degrees  [default: 40,25; not for cyclic exercises]")
     @click.option("--method", type=click.Choice(["spline", "collocation"]), default="spline", show_default=True)
+    @click.option("--exercise", type=click.Choice(EXERCISES), default="point_to_point", show_default=True,
+                  help="collocation: the exercise type")
+    @click.option("--via", default=None, help="waypoints: the poses between --from and --to, 'A,S;A,S' in degrees")
+    @click.option("--amplitude", default=None, help="cyclic exercises: amplitudes A,S in degrees about --from")
+    @click.option("--hold", "hold_s", type=float, default=None, help="hold: time in s held at --to after the move")
     @click.option("--segments", type=int, default=4, show_default=True, help="key-point segments")
-    @click.option("--duration", type=float, default=None, help="duration in s (default from a 20 deg/s peak speed)")
+    @click.option("--duration", type=float, default=None,
+                  help="duration in s (of the move, for hold; default from a 20 deg/s peak speed)")
     @click.option("--weights", type=click.Path(dir_okay=False), default=None, help="YAML/JSON: element -> weight")
+    @click.option("--limits", "limits_file", type=click.Path(dir_okay=False), default=None,
+                  help="collocation: YAML limits (velocity_max_deg_s, acceleration_max_deg_s2, jerk_max_deg_s3, "
+                       "actuator_force_max_N, ligament_force_max_N: {NAME: N}, range_deg: {ankle: [lo, hi], subtalar: [lo, hi]})")
+    @click.option("--scheme", type=click.Choice(["trapezoidal", "hermite-simpson"]), default="trapezoidal",
+                  show_default=True, help="collocation scheme")
+    @click.option("--intervals", type=int, default=None, help="collocation intervals (default from the exercise)")
+    @click.option("--free-time", is_flag=True, help="collocation: optimise the duration too (--duration is the first guess)")
     @click.option("--out", type=click.Path(dir_okay=False), required=True, help="plan JSON to write")
     @click.option("--json", "as_json", is_flag=True, help="print a JSON summary")
-    def plan_cmd(from_, to, method, segments, duration, weights, out, as_json):
+    def plan_cmd(from_, to, method, exercise, via, amplitude, hold_s, segments, duration, weights, limits_file,
+                 scheme, intervals, free_time, out, as_json):
         """Optimal path (thesis 6.3 key-point spline, or direct collocation) -> exercise plan."""
-        start, end = _pair(from_, "--from"), _pair(to, "--to")
+        from biomech.model import build_default_model
+
+        cyclic = exercise in ("dorsi_plantar", "inversion_eversion", "circumduction")
+        if cyclic and to is not None:
+            raise AnkleRehabError(f"--to is not used by the cyclic exercise {exercise} (it runs about --from)")
+        start = _pair(from_, "--from")
+        end = start if cyclic else _pair("40,25" if to is None else to, "--to")
         if duration is not None and not (math.isfinite(duration) and duration > 0):
             raise AnkleRehabError(f"--duration = {duration}: must be positive")
         if segments < 2:
             raise AnkleRehabError(f"--segments = {segments}: must be at least 2")
-        summary = run_plan(start, end, method, segments, duration, _load_weights(weights), out)
+        if intervals is not None and intervals < 4:
+            raise AnkleRehabError(f"--intervals = {intervals}: must be at least 4")
+        model = build_default_model()
+        limits = _load_limits(limits_file, model) if limits_file is not None else None
+        summary = run_plan(start, end, method, segments, duration, _load_weights(weights), out, model=model,
+                           exercise=exercise, via=_points(via, "--via") if via is not None else None,
+                           amplitude=_pair(amplitude, "--amplitude") if amplitude is not None else None,
+                           hold_s=hold_s, limits=limits, scheme=scheme, intervals=intervals, free_time=free_time)
         if as_json:
             from anklerehab.cli import emit_json
             emit_json(summary)

@@ -163,9 +163,69 @@ class Limits:
         return lo, hi
 
     def as_dict(self) -> dict:
-        return {"velocity_max_rad_s": self.velocity_max_rad_s, "acceleration_max_rad_s2": self.acceleration_max_rad_s2,
-                "jerk_max_rad_s3": self.jerk_max_rad_s3, "actuator_force_max_N": self.actuator_force_max_N,
-                "ligament_force_max_N": dict(self.ligament_force_max_N)}
+        """The limits as a plan records them (SI); the joint range only when it is not the model's."""
+        out = {"velocity_max_rad_s": self.velocity_max_rad_s, "acceleration_max_rad_s2": self.acceleration_max_rad_s2,
+               "jerk_max_rad_s3": self.jerk_max_rad_s3, "actuator_force_max_N": self.actuator_force_max_N,
+               "ligament_force_max_N": dict(self.ligament_force_max_N)}
+        if self.q_lower_rad is not None:
+            out["q_lower_rad"] = list(self.q_lower_rad)
+        if self.q_upper_rad is not None:
+            out["q_upper_rad"] = list(self.q_upper_rad)
+        return out
+
+
+# the keys of a limits file (degrees where people type angles) and the Limits field each sets
+_LIMIT_FILE_KEYS = {"velocity_max_deg_s": "velocity_max_rad_s", "acceleration_max_deg_s2": "acceleration_max_rad_s2",
+                    "jerk_max_deg_s3": "jerk_max_rad_s3", "actuator_force_max_N": "actuator_force_max_N",
+                    "ligament_force_max_N": "ligament_force_max_N", "range_deg": None}
+
+
+def limits_from_mapping(data, model, where: str = "limits") -> Limits:
+    """Limits from a mapping as a limits file holds it (angles in degrees), e.g.
+    ``{velocity_max_deg_s: 30, ligament_force_max_N: {ATaFL: 40}, range_deg: {ankle: [-20, 30]}}``;
+    absent keys keep the defaults. Checked against ``model``: errors name the file and field."""
+    if not isinstance(data, Mapping):
+        raise AnkleRehabError(f"{where}: expected a mapping of limits, got {type(data).__name__}")
+    unknown = sorted(set(map(str, data)) - set(_LIMIT_FILE_KEYS))
+    if unknown:
+        raise AnkleRehabError(f"{where}: unknown field(s) {', '.join(unknown)}; allowed: {', '.join(_LIMIT_FILE_KEYS)}")
+    kw = {}
+    for key, field_name in _LIMIT_FILE_KEYS.items():
+        if key not in data or field_name is None or key == "ligament_force_max_N":
+            continue
+        v = data[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            raise AnkleRehabError(f"{where}: {key} = {v!r}: allowed a number in (0, inf)")
+        kw[field_name] = math.radians(v) if key.endswith(("_deg_s", "_deg_s2", "_deg_s3")) else float(v)
+    if "ligament_force_max_N" in data:
+        lig = data["ligament_force_max_N"]
+        if not isinstance(lig, Mapping) or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in lig.values()):
+            raise AnkleRehabError(f"{where}: ligament_force_max_N must map ligament names to forces in N, got {lig!r}")
+        kw["ligament_force_max_N"] = {str(k): float(v) for k, v in lig.items()}
+    if "range_deg" in data:
+        rng = data["range_deg"]
+        if not isinstance(rng, Mapping) or set(map(str, rng)) - {"ankle", "subtalar"}:
+            raise AnkleRehabError(f"{where}: range_deg must map ankle and/or subtalar to [lower, upper] deg, got {rng!r}")
+        lo, hi = np.degrees(model.q_lower).tolist(), np.degrees(model.q_upper).tolist()
+        for j, joint in enumerate(("ankle", "subtalar")):
+            if joint in rng:
+                pair = rng[joint]
+                if not (isinstance(pair, Sequence) and len(pair) == 2
+                        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in pair)):
+                    raise AnkleRehabError(f"{where}: range_deg.{joint} = {pair!r}: expected [lower, upper] in degrees")
+                m_lo, m_hi = lo[j], hi[j]
+                lo[j], hi[j] = float(pair[0]), float(pair[1])
+                if not m_lo - 1e-9 <= lo[j] < hi[j] <= m_hi + 1e-9:
+                    raise AnkleRehabError(f"{where}: range_deg.{joint} = {list(pair)} deg: need lower < upper within the "
+                                          f"model range [{m_lo:.1f}, {m_hi:.1f}] deg")
+        kw["q_lower_rad"] = tuple(math.radians(v) for v in lo)
+        kw["q_upper_rad"] = tuple(math.radians(v) for v in hi)
+    limits = Limits(**kw)
+    try:
+        limits.check(model)
+    except AnkleRehabError as exc:
+        raise AnkleRehabError(f"{where}: {exc}") from None
+    return limits
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,110 @@
+"""The therapist's exercise types and the planning limits at the command line (``anklerehab plan
+--method collocation --exercise ... --limits FILE``), on the default model."""
+import math
+
+import numpy as np
+import pytest
+
+from anklerehab.errors import AnkleRehabError
+from optimize import collocation as C
+from optimize.cli import build_exercise
+from optimize.plan import load_plan
+
+
+def _plan(tmp_path, *args):
+    from anklerehab.cli import main
+
+    out = tmp_path / "plan.json"
+    main(["plan", "--method", "collocation", *args, "--out", str(out)])
+    return load_plan(out)
+
+
+def test_cyclic_dorsi_plantar_plan_under_a_limits_file(tmp_path):
+    limits = tmp_path / "limits.yaml"
+    limits.write_text("velocity_max_deg_s: 30\nrange_deg: {ankle: [-12, 14]}\n")
+    plan = _plan(tmp_path, "--exercise", "dorsi_plantar", "--amplitude", "10,0", "--duration", "2.5",
+                 "--intervals", "24", "--limits", str(limits))
+    q = np.asarray(plan["trajectory"]["q_rad"])
+    qd = np.asarray(plan["trajectory"]["qdot_rad_s"])
+    t = np.asarray(plan["trajectory"]["time_s"])
+    assert plan["exercise"]["type"] == "dorsi_plantar" and plan["exercise"]["cyclic"] is True
+    np.testing.assert_allclose(q[-1], q[0], atol=1e-6)                   # periodic: a cycle ends where it
+    np.testing.assert_allclose(qd[-1], qd[0], atol=1e-6)                 # starts, at the same velocity
+    # it passes both turning points of the cycle at a quarter and three quarters of the duration
+    for frac, target in ((0.25, 10.0), (0.75, -10.0)):
+        k = int(np.argmin(np.abs(t - frac * t[-1])))
+        assert math.degrees(q[k, 0]) == pytest.approx(target, abs=0.05)
+    # the file's limits are obeyed and recorded (velocity: up to the resampling between nodes)
+    assert np.degrees(np.abs(qd)).max() <= 30.0 * 1.01
+    assert np.degrees(q[:, 0]).min() >= -12.0 - 1e-6 and np.degrees(q[:, 0]).max() <= 14.0 + 1e-6
+    assert plan["limits"]["velocity_max_rad_s"] == pytest.approx(math.radians(30.0))
+    assert plan["limits"]["q_lower_rad"][0] == pytest.approx(math.radians(-12.0))
+
+
+def test_waypoints_plan_passes_its_via_point(tmp_path):
+    plan = _plan(tmp_path, "--exercise", "waypoints", "--to", "15,0", "--via", "8,8", "--duration", "2",
+                 "--intervals", "20")
+    q, t = np.asarray(plan["trajectory"]["q_rad"]), np.asarray(plan["trajectory"]["time_s"])
+    k = int(np.argmin(np.abs(t - 0.5 * t[-1])))                          # equally spaced waypoints
+    np.testing.assert_allclose(np.degrees(q[k]), [8.0, 8.0], atol=0.05)
+    np.testing.assert_allclose(np.degrees(q[-1]), [15.0, 0.0], atol=1e-5)
+
+
+def test_exercise_requests_build_the_intended_structure():
+    ex = build_exercise("hold", (0.0, 0.0), (0.3, 0.1), duration=2.0, hold_s=3.0)
+    assert ex.duration_s == pytest.approx(5.0) and ex.hold_fraction == pytest.approx(0.6)
+    ex = build_exercise("circumduction", (0.05, 0.0), (0.05, 0.0), duration=4.0, amplitude=(0.2, 0.1))
+    assert ex.cyclic and np.allclose(ex.points[0], ex.points[-1])
+    assert np.allclose(np.ptp(ex.points, axis=0), [0.4, 0.2])           # semi-axes about --from
+    # without a duration: a minimum-jerk move at a 20 deg/s peak path speed over the waypoint polygon
+    ex = build_exercise("point_to_point", (0.0, 0.0), (math.radians(30), 0.0))
+    assert ex.duration_s == pytest.approx(1.875 * 30 / 20)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(kind="waypoints"), "needs --via"),
+    (dict(kind="point_to_point", via=[(0.1, 0.1)]), "--via is for --exercise waypoints"),
+    (dict(kind="dorsi_plantar"), "needs --amplitude"),
+    (dict(kind="inversion_eversion", amplitude=(0.2, 0.0)), "needs a positive S"),
+    (dict(kind="hold", hold_s=-1.0), "hold time"),
+    (dict(kind="hold", amplitude=(0.1, 0.1), hold_s=1.0), "--amplitude is for the cyclic"),
+    (dict(kind="spiral"), "allowed point_to_point"),
+])
+def test_bad_exercise_requests_are_refused(kwargs, message):
+    kind = kwargs.pop("kind")
+    with pytest.raises(AnkleRehabError, match=message):
+        build_exercise(kind, (0.0, 0.0), (0.2, 0.1), **kwargs)
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"velocity_max": 10}, "unknown field"),
+    ({"jerk_max_deg_s3": -5}, "jerk_max_deg_s3 = -5"),
+    ({"actuator_force_max_N": "lots"}, "actuator_force_max_N = 'lots'"),
+    ({"ligament_force_max_N": {"XYZ": 10}}, "unknown ligament 'XYZ'"),
+    ({"ligament_force_max_N": {"CFL": 0}}, "CFL"),
+    ({"range_deg": {"ankle": [10, -10]}}, "range_deg.ankle"),
+    ({"range_deg": {"ankle": [-10, 70]}}, "within the model range"),
+    ({"range_deg": {"knee": [0, 10]}}, "ankle and/or subtalar"),
+    ([1, 2], "expected a mapping"),
+])
+def test_bad_limits_files_are_refused(model, data, message):
+    with pytest.raises(AnkleRehabError, match=message) as info:
+        C.limits_from_mapping(data, model, where="lim.yaml")
+    assert str(info.value).startswith("lim.yaml")
+
+
+def test_cli_refuses_inconsistent_requests_and_writes_nothing(tmp_path):
+    import subprocess
+    import sys
+
+    cases = [
+        (["--exercise", "waypoints", "--via", "5,5"], "needs --method collocation"),
+        (["--method", "collocation", "--exercise", "dorsi_plantar", "--amplitude", "10,0", "--to", "5,5"],
+         "--to is not used"),
+        (["--method", "collocation", "--limits", str(tmp_path / "missing.yaml")], "cannot read limits file"),
+    ]
+    for args, message in cases:
+        p = subprocess.run([sys.executable, "-c", "from anklerehab.cli import main; main()", "plan", *args,
+                            "--out", str(tmp_path / "plan.json")], capture_output=True, text=True, timeout=300)
+        assert p.returncode != 0 and message in p.stderr, (args, p.stderr)
+    assert not (tmp_path / "plan.json").exists()
