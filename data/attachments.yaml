@@ -263,14 +263,13 @@ ligaments:
     relaxation_time_s: {value: 1.0, unit: s, source: 'assumed: relaxation time constant ~1 s (spec ch5 2.2)'}
 - name: PTiTL
   description: posterior tibiotalar ligament (deltoid, deep)
-  source: 'placed by geometry/place_default_ligaments.py: origin: posterior colliculus of the medial malleolus,
-    approximated by the most posterior point of the distal 10 mm of the tibia with x >= 12 mm, which on this mesh
-    is the posteromedial plafond margin ~2 mm above the talar dome (known error, see geometry/place_default_ligaments.py);
-    insertion: posteromedial talar tubercle (Golano et al. 2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
+  source: 'placed by geometry/place_default_ligaments.py: origin: posterior colliculus of the medial malleolus (its
+    most posterior point >= 2 mm below the talar dome top); insertion: posteromedial talar tubercle (Golano et al.
+    2010 (Knee Surg Sports Traumatol Arthrosc 18:557-569))'
   points:
   - bone: tibia
     label: origin
-    position_m: [-0.01214, -0.383999, -0.019772]
+    position_m: [-0.005852, -0.388323, -0.019979]
   - bone: talus
     label: insertion
     position_m: [-0.014889, -0.004263, -0.007677]

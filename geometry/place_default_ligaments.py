@@ -92,15 +92,7 @@ def place(anatomy: Anatomy | None = None) -> list[Placement]:
     mm = lambda v: (v[:, 2] >= tal.lo[2] + 0.002) & (v[:, 0] >= 0.012)
     mm_tip = tib.extreme(Z + 0.3 * X, mm)
     mm_ant = tib.extreme(Y + 0.3 * Z, mm)                 # anterior colliculus
-    # KNOWN ERROR, kept: the PTiTL origin stays on the previous region's most posterior point, the
-    # posteromedial plafond margin 2 mm above the dome top. The posterior colliculus of the malleolus
-    # proper, (20, 4, -12) mm in G, lies 4 mm from the ankle axis, so PTiTL's length varies by < 10 %
-    # over the natural range and the range-end rest-length rule leaves it 4.5 % strained at neutral;
-    # with that the real-model direct collocation (optimize.collocation, tests/test_collocation_real.py)
-    # stops at its iteration limit. Revisit together with the rest-length rule.
-    tib_low = tib.extreme(Z)
-    mm_prev = lambda v: (v[:, 2] >= tib_low[2] - 0.010) & (v[:, 0] >= 0.012)
-    mm_post = tib.extreme(-Y + 0.3 * Z, mm_prev)          # posterior colliculus (see above)
+    mm_post = tib.extreme(-Y + 0.3 * Z, mm)                # posterior colliculus
 
     # Talus: regions by the fraction of its antero-posterior length (y).
     ty = lambda t0, t1: (lambda v: (v[:, 1] >= tal.frac(1, t0)) & (v[:, 1] <= tal.frac(1, t1)))
@@ -198,9 +190,8 @@ def place(anatomy: Anatomy | None = None) -> list[Placement]:
           f"origin: anterior colliculus of the medial malleolus (its most anterior point >= 2 mm below the talar dome "
           f"top); insertion: medial talar neck ({GOLANO})"),
         P("PTiTL", "posterior tibiotalar ligament (deltoid, deep)", "tibia", mm_post, "talus", tal_post_med,
-          f"origin: posterior colliculus of the medial malleolus, approximated by the most posterior point of the distal "
-          f"10 mm of the tibia with x >= 12 mm, which on this mesh is the posteromedial plafond margin ~2 mm above the "
-          f"talar dome (known error, see geometry/place_default_ligaments.py); insertion: posteromedial talar tubercle "
+          f"origin: posterior colliculus of the medial malleolus (its most posterior point >= 2 mm below the talar dome "
+          f"top); insertion: posteromedial talar tubercle "
           f"({GOLANO})"),
     ]
 

@@ -15,11 +15,10 @@ foot (R = Rx Ry Rz), the robot base frame parallel to G.
 1. **Joint stiffness** ``K_as(q) = model.f_stiffness(q, p) = d(-Q_int)/dq`` (9.1), evaluated over the
    grid with ``f_stiffness.map`` (one mapped casadi call), symmetrised ``(K + K^T)/2`` (the model's K
    is symmetric to ~1e-13: its elements are conservative at steady state).
-   [ASSUMPTION, k_floor] The real model is *not* positive definite everywhere: near neutral its
-   ligaments are slack, so only passive muscle, gravity and the ligaments' geometric (tension x path
-   curvature) terms act, and at a few nodes the smallest eigenvalue is slightly negative (default
-   model: 2 of the 441 Ch 7 nodes, min eigenvalue -0.37 N m/rad; 57 nodes below 1 N m/rad). (9.5) needs ``S_as = K_as^-1`` and
-   the thesis reports ``det K_as > 0``, so eigenvalues below ``k_floor`` (default 1 N m/rad) are
+   [ASSUMPTION, k_floor] Near neutral the ligaments are slack, so only passive muscle, gravity and
+   the ligaments' geometric (tension x path curvature) terms act and the smallest eigenvalue is small
+   (default model: positive on all 441 Ch 7 nodes, as the thesis reports ``det K_as > 0``, min 0.28
+   N m/rad; 21 nodes below 1 N m/rad; a user's model may have negative ones). (9.5) needs ``S_as = K_as^-1``, so eigenvalues below ``k_floor`` (default 1 N m/rad) are
    raised to ``k_floor``; ``K_as_model`` keeps the raw values and ``n_floored`` counts the nodes
    changed (the Ch 9 trial results change < 0.3 % for k_floor in [0.1, 2]). With eta = 20 the floor caps the scheduled robot stiffness at eta/k_floor = 20 N m/rad.
 2. **Foot orientation** ``Theta(q) = euler_xyz(R_G_foot(q))`` with ``R_G_foot`` the model's

@@ -59,10 +59,9 @@ def test_table_is_the_models_stiffness_on_the_ch7_grid(model, env):
 
 
 def test_real_model_stiffness_properties(env):
-    """Sec 9.1.1 on the real model. Reproduced: symmetric, a low-stiffness region around neutral,
-    stiffness rising steeply away from it (beyond the thesis's 100 N m/rad display cap at the
-    inversion limit). Not reproduced: 'det K_as > 0 everywhere' -- the raw model has a few slightly
-    negative eigenvalues near neutral (slack ligaments, gravity), hence the k_floor."""
+    """Sec 9.1.1 on the real model, all reproduced: symmetric, positive definite (det K_as > 0
+    everywhere on the Ch 7 grid), a low-stiffness region around neutral, stiffness rising steeply
+    away from it (beyond the thesis's 100 N m/rad display cap at the inversion limit)."""
     K = env.K_as_model
     np.testing.assert_allclose(K[..., 0, 1], K[..., 1, 0], atol=1e-9)
     w = np.linalg.eigvalsh(K)
@@ -70,8 +69,10 @@ def test_real_model_stiffness_properties(env):
     assert np.median(w[near][:, 0]) < 5.0                       # soft around neutral (N m/rad)
     assert np.median(w[~near][:, 1]) > 3 * np.median(w[near][:, 1])
     assert K[..., 1, 1].max() > 100.0
-    neg = w[..., 0] < 0
-    assert 0 < np.count_nonzero(neg) <= 10 and w.min() > -1.0 and np.all(near[neg])
+    assert w.min() > 0 and np.linalg.det(K).min() > 0
+    # the softest direction is near neutral, where the ligaments are slack
+    i, j = np.unravel_index(np.argmin(w[..., 0]), w.shape[:2])
+    assert near[i, j]
 
 
 def test_task_space_mapping_identities(model, env):
