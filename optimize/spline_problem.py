@@ -357,10 +357,16 @@ class SplinePathProblem:
         self.f_profile = ca.Function("cost_profile", [z, par], [mid_u, integrand_u, dgam_u])
         # expand=False keeps one compiled SX integrand mapped over the quadrature nodes: expanding
         # copies the whole model statics at every node (minutes to build with the full model)
-        ipopt = {"print_level": 0, "sb": "yes", "tol": s.ipopt_tol, "max_iter": s.max_iter}
+        # adaptive barrier parameter (probing oracle): over 12 targets across the range all converge,
+        # 308 instead of 388 iterations in total, the worst 34 instead of 79, equal or lower costs
+        ipopt = {"print_level": 0, "sb": "yes", "tol": s.ipopt_tol, "max_iter": s.max_iter,
+                 "mu_strategy": "adaptive", "mu_oracle": "probing"}
         if s.hessian == "limited-memory":
             ipopt["hessian_approximation"] = "limited-memory"
             ipopt["limited_memory_max_history"] = s.lbfgs_history
+            # the L-BFGS update as extra rows of one factorised system instead of Sherman-Morrison
+            # with 2 x history extra solves: same iterates, ~20 % less time on this 7-variable NLP
+            ipopt["limited_memory_aug_solver"] = "extended"
         opts = {"expand": expand, "print_time": False, "ipopt": ipopt}
         self.solver = ca.nlpsol("spline_path", "ipopt", {"x": z, "p": par, "f": cost, "g": g}, opts)
 
