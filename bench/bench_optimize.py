@@ -104,7 +104,8 @@ def main() -> None:
           f"Cf = {r['slsqp_cost']:.6g} (success {r['slsqp_success']})")
     print(f"  SLSQP (finite differences, our compiled cost): {r['slsqp_compiled_s']:.3f} s, {r['slsqp_compiled_iter']} it, "
           f"Cf = {r['slsqp_compiled_cost']:.6g}")
-    print(f"  same optimum: |Cf_ours - Cf_slsqp| / Cf = {abs(r['ours_cost'] - r['slsqp_cost']) / r['slsqp_cost']:.1e}")
+    print(f"  (Cf_ours - Cf_slsqp) / Cf_slsqp = {(r['ours_cost'] - r['slsqp_cost']) / r['slsqp_cost']:+.1e} "
+          f"(both local optima of the same NLP)")
     print(f"  speed-up SLSQP/ours: cold {r['slsqp_s'] / r['cold_s']:.1f}x, warm {r['slsqp_s'] / r['warm_s']:.1f}x   "
           f"(target: cold < 0.5 s, >= 20x)")
     print(f"  of which exact derivatives + Ipopt alone (both on the compiled cost): "
