@@ -201,6 +201,16 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
             raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
         T = duration if duration is not None else SP.min_jerk_duration(res.length_final_rad)
         t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
+        # the actuators' top speed: the default duration is lengthened to respect it (speeds scale
+        # with 1/T along the same path); a duration asked for that needs more is refused
+        speed = PL.peak_actuator_speed(q, qd, model=model, platform=plat)
+        if plat.speed_max is not None and speed > plat.speed_max:
+            T_min = T * speed / plat.speed_max
+            if duration is not None:
+                raise AnkleRehabError(f"--duration = {duration:g} s: the path needs an actuator speed of {speed:.4f} m/s, "
+                                      f"above the actuators' top speed {plat.speed_max:g} m/s; allowed >= {T_min:.2f} s")
+            T = 1.01 * T_min
+            t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
         impedance = PL.impedance_schedule(t_key)
         limits = {"end_tolerance_rad": list(settings.end_tolerance_rad), "proximity_rad": settings.proximity_rad}
         stats = dict(res.stats, cost_initial=res.cost_initial, cost_final=res.cost_final,
@@ -223,7 +233,7 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
             raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
         t, q, qd = PL.resample(res.t, res.q, res.qdot, period)
         impedance = PL.impedance_schedule([0.0, t[-1]])
-        limits = limits.as_dict()
+        limits = dict(limits.as_dict(), actuator_speed_max_m_s=res.stats["actuator_speed_max_m_s"])
         stats = dict(res.stats, cost=res.cost, cost_initial=res.cost_initial)
         exercise_info.update(waypoints_rad=ex.points.tolist(), cyclic=ex.cyclic,
                              hold_s=ex.hold_fraction * res.duration_s, scheme=scheme, free_time=bool(free_time))

@@ -137,12 +137,14 @@ class Limits:
     acceleration_max_rad_s2: float = math.radians(600.0)
     jerk_max_rad_s3: float = 1e4
     actuator_force_max_N: float = 2000.0  # thesis Table 3.6
+    actuator_speed_max_m_s: float | None = None  # None: the platform's actuator top speed
     ligament_force_max_N: Mapping[str, float] = field(default_factory=dict)
     q_lower_rad: tuple[float, float] | None = None  # None: the model's anatomical range
     q_upper_rad: tuple[float, float] | None = None
 
     def check(self, model) -> None:
-        for name in ("velocity_max_rad_s", "acceleration_max_rad_s2", "jerk_max_rad_s3", "actuator_force_max_N"):
+        names = ("velocity_max_rad_s", "acceleration_max_rad_s2", "jerk_max_rad_s3", "actuator_force_max_N")
+        for name in names + (("actuator_speed_max_m_s",) if self.actuator_speed_max_m_s is not None else ()):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise AnkleRehabError(f"limits: {name} = {v!r} is outside the allowed range (0, inf)")
@@ -167,6 +169,8 @@ class Limits:
         out = {"velocity_max_rad_s": self.velocity_max_rad_s, "acceleration_max_rad_s2": self.acceleration_max_rad_s2,
                "jerk_max_rad_s3": self.jerk_max_rad_s3, "actuator_force_max_N": self.actuator_force_max_N,
                "ligament_force_max_N": dict(self.ligament_force_max_N)}
+        if self.actuator_speed_max_m_s is not None:
+            out["actuator_speed_max_m_s"] = self.actuator_speed_max_m_s
         if self.q_lower_rad is not None:
             out["q_lower_rad"] = list(self.q_lower_rad)
         if self.q_upper_rad is not None:
@@ -177,6 +181,7 @@ class Limits:
 # the keys of a limits file (degrees where people type angles) and the Limits field each sets
 _LIMIT_FILE_KEYS = {"velocity_max_deg_s": "velocity_max_rad_s", "acceleration_max_deg_s2": "acceleration_max_rad_s2",
                     "jerk_max_deg_s3": "jerk_max_rad_s3", "actuator_force_max_N": "actuator_force_max_N",
+                    "actuator_speed_max_m_s": "actuator_speed_max_m_s",
                     "ligament_force_max_N": "ligament_force_max_N", "range_deg": None}
 
 
@@ -356,6 +361,7 @@ def _node_functions(model, f_plat, nx: int, n_d: int, n_w: int, check_only: bool
     p = ca.SX.sym("p", len(model.p_nominal))
     qs = xs[0:2]
     L, Jw = f_plat(euler_xyz_from_R(model.f_foot_rotation(qs)))
+    L_dot = ca.jtimes(L, qs, xs[2:4])  # actuator velocities, for the actuators' top speed
     moment = ca.mtimes(ca.transpose(Jw), F)
     x_model = xs if n_d else ca.vertcat(xs, ca.DM.zeros(n_lig))  # δ2 = 0: relaxed ligaments
     xdot_m, f_lig, f_mus = model.f_rhs_passive(x_model, ca.vertcat(ca.DM.zeros(3), moment), p)
@@ -369,7 +375,7 @@ def _node_functions(model, f_plat, nx: int, n_d: int, n_w: int, check_only: bool
     if check_only:  # what the exact-law check needs, in one function: + the force change giving q̈_des
         return ca.Function("check", [xs, F, qdd_des, p, w],
                            [xdot, integrand, f_lig, ca.mtimes(B.T, ca.solve(ca.mtimes(B, B.T), qdd_des - xdot[2:4]))], opts)
-    return {"node": ca.Function("node", [xs, F, p, w], [xdot, integrand, f_lig, L], opts),
+    return {"node": ca.Function("node", [xs, F, p, w], [xdot, integrand, f_lig, L, L_dot], opts),
             "dyn": ca.Function("dyn", [xs, F, p], [xdot], opts),
             "moment": ca.Function("robot_moment", [xs, F], [moment]),
             "forces_for": ca.Function("forces_for", [xs, qdd_des, p],
@@ -427,22 +433,26 @@ class CollocationProblem:
         Wt = opti.parameter(len(self.names))
         n_wp = len(exercise.waypoints)
         WP = opti.parameter(2, n_wp)
-        v_max, a_max, j_max, F_max = (opti.parameter() for _ in range(4))
+        v_max, a_max, j_max, F_max, v_act = (opti.parameter() for _ in range(5))
         lig_max = opti.parameter(n_lig) if n_lig else None
         q_lo, q_hi = opti.parameter(2), opti.parameter(2)
-        self.par = dict(P=P, W=Wt, WP=WP, v_max=v_max, a_max=a_max, j_max=j_max, F_max=F_max,
+        self.par = dict(P=P, W=Wt, WP=WP, v_max=v_max, a_max=a_max, j_max=j_max, F_max=F_max, v_act=v_act,
                         lig_max=lig_max, q_lo=q_lo, q_hi=q_hi)
+        self.actuator_speed_max_default = float(platform.geometry.speed_max)
 
-        # Lifted node outputs Y = [ẋ; cost integrand; f_lig; l] (scaled by sy), Y == node(X, U): the
+        # Lifted node outputs Y = [ẋ; cost integrand; f_lig; l; l̇] (scaled by sy), Y == node(X, U): the
         # model enters the NLP only through these rows, whose derivatives come from one SX Jacobian
         # and Hessian per node (see _lift); everything else is linear or quadratic in (X, U, Y).
-        self._sy = np.r_[np.ones(2), np.full(2, 10.0), np.full(n_d, 1e-3), 1.0, np.full(n_lig, fs), np.ones(n_F)]
+        self._sy = np.r_[np.ones(2), np.full(2, 10.0), np.full(n_d, 1e-3), 1.0, np.full(n_lig, fs), np.ones(n_F),
+                         np.full(n_F, 0.05)]
         self._lifts = []
         ny = len(self._sy)
         Ys = opti.variable(ny, N + 1)
         Y = Ys * ca.repmat(ca.DM(self._sy), 1, N + 1)
         self.Ys = Ys
-        Xdot, c_node, t_node, L_node = Y[0:nx, :], Y[nx, :], Y[nx + 1:nx + 1 + n_lig, :], Y[nx + 1 + n_lig:, :]
+        iL = nx + 1 + n_lig  # first row of the actuator lengths, then their velocities
+        Xdot, c_node, t_node = Y[0:nx, :], Y[nx, :], Y[nx + 1:iL, :]
+        L_node, Ld_node = Y[iL:iL + n_F, :], Y[iL + n_F:, :]
         g_node = self._scaled(self.f_node, ny)
         self._lift_later = [(g_node, ca.vertcat(Xs, Us), Ys,
                              [ca.repmat(P, 1, N + 1), ca.repmat(Wt, 1, N + 1)])]
@@ -453,7 +463,7 @@ class CollocationProblem:
             opti.subject_to(self.defects == 0)
             quad = lambda row, _mid=None: h * (ca.sum2(row) - (row[:, 0] + row[:, -1]) / 2)  # noqa: E731
             acc_seq, h_seq = acc, h
-            X_pts, L_pts, t_pts, U_pts = X, L_node, t_node, Us
+            X_pts, L_pts, Ld_pts, t_pts, U_pts = X, L_node, Ld_node, t_node, Us
         else:
             # Midpoints carry the full node output (dynamics, integrand, tensions, lengths): the cost is
             # Simpson's rule and every path limit holds at the midpoints too. With the model and the
@@ -477,7 +487,8 @@ class CollocationProblem:
             acc_m = Xmdot[2:4, :]
             acc_seq = ca.horzcat(*[c for k in range(N) for c in (acc[:, k], acc_m[:, k])], acc[:, N])
             h_seq = h / 2
-            X_pts, L_pts = ca.horzcat(X, Xm), ca.horzcat(L_node, Ym[nx + 1 + n_lig:, :])
+            X_pts, L_pts = ca.horzcat(X, Xm), ca.horzcat(L_node, Ym[iL:iL + n_F, :])
+            Ld_pts = ca.horzcat(Ld_node, Ym[iL + n_F:, :])
             t_pts, U_pts = ca.horzcat(t_node, Ym[nx + 1:nx + 1 + n_lig, :]), ca.horzcat(Us, Ums)
         jerk = (acc_seq[:, 1:] - acc_seq[:, :-1]) / h_seq
         F2 = ca.sum1(U**2)
@@ -499,6 +510,7 @@ class CollocationProblem:
         opti.subject_to(opti.bounded(-F_max / fs, ca.vec(U_pts), F_max / fs))
         opti.subject_to(opti.bounded(ca.vec(ca.repmat(ca.DM(self._lmin), 1, n_pts)), ca.vec(L_pts),
                                      ca.vec(ca.repmat(ca.DM(self._lmax), 1, n_pts))))
+        opti.subject_to(opti.bounded(-1, ca.vec(Ld_pts) / v_act, 1))  # the actuators' top speed
         if n_lig:  # on the smooth law's tension, which is never below the exact one at the same state
             opti.subject_to(ca.vec(t_pts) / fs <= ca.vec(ca.repmat(lig_max, 1, n_pts)) / fs)
 
@@ -609,6 +621,11 @@ class CollocationProblem:
                                    "hess_lag": self._hess_lag}, ipopt)
 
     # -- solving -----------------------------------------------------------------------------------
+    def actuator_speed(self, limits: Limits) -> float:
+        """The actuator speed limit a solve uses (m/s): the limits' own or the platform's top speed."""
+        v = limits.actuator_speed_max_m_s
+        return self.actuator_speed_max_default if v is None else float(v)
+
     def _set_parameters(self, exercise, limits, weights, p, duration_s):
         m, par, o = self.model, self.par, self.opti
         limits.check(m)
@@ -627,6 +644,8 @@ class CollocationProblem:
         o.set_value(par["a_max"], limits.acceleration_max_rad_s2)
         o.set_value(par["j_max"], limits.jerk_max_rad_s3)
         o.set_value(par["F_max"], limits.actuator_force_max_N)
+        # 1 % margin: the limit holds at the nodes, the plan is resampled between them
+        o.set_value(par["v_act"], 0.99 * self.actuator_speed(limits))
         if self.n_lig:
             o.set_value(par["lig_max"], [limits.ligament_force_max_N.get(n, NO_LIMIT) for n in m.ligament_names])
         o.set_value(par["q_lo"], lo)
@@ -722,6 +741,7 @@ class CollocationProblem:
         stats = {"solver": "ipopt", "return_status": status, "iterations": int(st.get("iter_count", -1)),
                  "success": ok, "scheme": self.settings.scheme, "n_intervals": self.settings.n_intervals,
                  "ligament_states": self.settings.ligament_states, "warm_start": warm,
+                 "actuator_speed_max_m_s": self.actuator_speed(limits),
                  "t_wall_total_s": float(st.get("t_wall_total", elapsed)),
                  "exact_law": self._exact_law_check(X, U, T, pv, wv)}
         return CollocationResult(status, ok, np.linspace(0, T, self.settings.n_intervals + 1), X, U,
@@ -779,7 +799,7 @@ class CollocationProblem:
             sub = max(int(math.ceil(h / 0.01)), 2)  # RK4 steps <= 10 ms; δ2 relaxes in >= 0.1 s
             d = self._delta2_integrator(sub)(X[0, 4:], X[:-1, 0:2].T, X[1:, 0:2].T, X[:-1, 2:4].T, X[1:, 2:4].T, h, p)
             Xe[1:, 4:] = np.asarray(d).T
-        xd, c, t_n, _ = (np.asarray(v) for v in self.f_node.map(M)(X.T, U.T, P, W))
+        xd, c, t_n, _, _ = (np.asarray(v) for v in self.f_node.map(M)(X.T, U.T, P, W))
         # dF: the smallest change of the planned forces that makes the exact model follow the planned q̈
         _, c_e, t_e, dF = (np.asarray(v) for v in check(Xe.T, U.T, xd[2:4], P, W))
         trap = lambda row: h * (np.sum(row) - (row[0] + row[-1]) / 2)  # noqa: E731

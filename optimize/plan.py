@@ -175,11 +175,13 @@ class PlatformKinematics:
     angles Θ. Adapts ``robot_interface.platform`` or any object with ``lengths(Θ)``/``jacobian(Θ)``."""
 
     def __init__(self, lengths: Callable, jacobian: Callable, n_links: int, names: Sequence[str] | None = None,
-                 length_range: tuple[float, float] | None = None, source: str = ""):
+                 length_range: tuple[float, float] | None = None, source: str = "",
+                 speed_max: float | None = None):
         self._lengths, self._jacobian = lengths, jacobian
         self.n_links = int(n_links)
         self.names = tuple(names) if names else tuple(f"actuator_{i + 1}" for i in range(self.n_links))
         self.length_range = length_range
+        self.speed_max = speed_max  # m/s, the actuators' top speed (None: not known)
         self.source = source
 
     def lengths(self, euler) -> np.ndarray:
@@ -198,7 +200,7 @@ def default_platform(path=None) -> PlatformKinematics:
     data, plat = rp.default_platform(path)
     g = plat.geometry
     rng = (float(np.max(g.length_min)), float(np.min(g.length_max)))
-    return PlatformKinematics(plat.lengths, plat.jacobian, g.n_links, length_range=rng,
+    return PlatformKinematics(plat.lengths, plat.jacobian, g.n_links, length_range=rng, speed_max=float(g.speed_max),
                               source=f"robot_interface.platform ({Path(data.path).name} v{data.version})")
 
 
@@ -237,6 +239,21 @@ def impedance_schedule(boundaries_s: Sequence[float], stiffness=DEFAULT_STIFFNES
     return segs
 
 
+def actuator_motion(q, qdot, *, model, platform: PlatformKinematics):
+    """(foot Euler angles, their rates, actuator lengths, actuator velocities) along (q, q̇)."""
+    foot = FootKinematics.from_model(model)
+    e, edot = foot(np.asarray(q, float).reshape(-1, 2), np.asarray(qdot, float).reshape(-1, 2))
+    # the foot is strapped to the platform, whose base frame coincides with G at neutral
+    L = np.stack([platform.lengths(ei) for ei in e])
+    Ldot = np.stack([platform.jacobian(ei) @ edi for ei, edi in zip(e, edot)])
+    return e, edot, L, Ldot
+
+
+def peak_actuator_speed(q, qdot, *, model, platform: PlatformKinematics) -> float:
+    """The largest actuator speed |l̇| (m/s) along (q, q̇)."""
+    return float(np.max(np.abs(actuator_motion(q, qdot, model=model, platform=platform)[3])))
+
+
 def build_plan(t, q, qdot, *, model, platform: PlatformKinematics, exercise: Mapping, limits: Mapping,
                weights: Mapping[str, float], solver: Mapping, control_period_s: float = DEFAULT_CONTROL_PERIOD_S,
                impedance: list[dict] | None = None, extra_provenance: Mapping | None = None) -> dict:
@@ -247,17 +264,14 @@ def build_plan(t, q, qdot, *, model, platform: PlatformKinematics, exercise: Map
     if not (t.shape[0] == q.shape[0] == qdot.shape[0]) or t.shape[0] < 2:
         raise AnkleRehabError(f"plan: time, q and qdot must have the same number (>= 2) of samples, got "
                               f"{t.shape[0]}, {q.shape[0]}, {qdot.shape[0]}")
-    foot = FootKinematics.from_model(model)
-    e, edot = foot(q, qdot)
-    # the foot is strapped to the platform, whose base frame coincides with G at neutral
-    e_plat = e
-    L = np.stack([platform.lengths(ei) for ei in e_plat])
-    Ldot = np.stack([platform.jacobian(ei) @ edi for ei, edi in zip(e_plat, edot)])
+    e, edot, L, Ldot = actuator_motion(q, qdot, model=model, platform=platform)
     lim = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for k, v in limits.items()}
     lim.setdefault("q_lower_rad", np.asarray(model.q_lower, float).tolist())
     lim.setdefault("q_upper_rad", np.asarray(model.q_upper, float).tolist())
     if platform.length_range is not None:
         lim.setdefault("actuator_length_range_m", list(platform.length_range))
+    if getattr(platform, "speed_max", None) is not None:
+        lim.setdefault("actuator_speed_max_m_s", float(platform.speed_max))
     plan = {
         "schema": PLAN_SCHEMA_NAME,
         "version": PLAN_VERSION,
@@ -273,7 +287,7 @@ def build_plan(t, q, qdot, *, model, platform: PlatformKinematics, exercise: Map
             "qdot_rad_s": qdot.tolist(),
             "foot_euler_xyz_rad": e.tolist(),
             "foot_euler_xyz_rate_rad_s": edot.tolist(),
-            "platform_euler_xyz_rad": e_plat.tolist(),
+            "platform_euler_xyz_rad": e.tolist(),  # the foot is strapped to the platform
             "actuator_lengths_m": L.tolist(),
             "actuator_velocities_m_s": Ldot.tolist(),
         },

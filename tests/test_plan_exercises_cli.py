@@ -21,7 +21,7 @@ def _plan(tmp_path, *args):
 
 def test_cyclic_dorsi_plantar_plan_under_a_limits_file(tmp_path):
     limits = tmp_path / "limits.yaml"
-    limits.write_text("velocity_max_deg_s: 30\nrange_deg: {ankle: [-12, 14]}\n")
+    limits.write_text("velocity_max_deg_s: 30\nactuator_speed_max_m_s: 0.04\nrange_deg: {ankle: [-12, 14]}\n")
     plan = _plan(tmp_path, "--exercise", "dorsi_plantar", "--amplitude", "10,0", "--duration", "2.5",
                  "--intervals", "24", "--limits", str(limits))
     q = np.asarray(plan["trajectory"]["q_rad"])
@@ -37,7 +37,9 @@ def test_cyclic_dorsi_plantar_plan_under_a_limits_file(tmp_path):
     # the file's limits are obeyed and recorded (velocity: up to the resampling between nodes)
     assert np.degrees(np.abs(qd)).max() <= 30.0 * 1.01
     assert np.degrees(q[:, 0]).min() >= -12.0 - 1e-6 and np.degrees(q[:, 0]).max() <= 14.0 + 1e-6
+    assert np.abs(np.asarray(plan["trajectory"]["actuator_velocities_m_s"])).max() <= 0.04
     assert plan["limits"]["velocity_max_rad_s"] == pytest.approx(math.radians(30.0))
+    assert plan["limits"]["actuator_speed_max_m_s"] == 0.04
     assert plan["limits"]["q_lower_rad"][0] == pytest.approx(math.radians(-12.0))
 
 
@@ -108,3 +110,37 @@ def test_cli_refuses_inconsistent_requests_and_writes_nothing(tmp_path):
                             "--out", str(tmp_path / "plan.json")], capture_output=True, text=True, timeout=300)
         assert p.returncode != 0 and message in p.stderr, (args, p.stderr)
     assert not (tmp_path / "plan.json").exists()
+
+
+def test_spline_plan_respects_the_actuators_top_speed(tmp_path, model):
+    """The default duration is lengthened until no actuator exceeds its top speed; a duration asked
+    for that would need more is refused, naming the shortest allowed one, and nothing is written."""
+    from optimize import plan as PL
+    from optimize.cli import run_plan
+
+    real = PL.default_platform()
+    slow = PL.PlatformKinematics(real.lengths, real.jacobian, real.n_links, length_range=real.length_range,
+                                 speed_max=0.01)
+    target = (math.radians(20), math.radians(10))
+    out = tmp_path / "slow.json"
+    summary = run_plan((0.0, 0.0), target, model=model, platform=slow, out=out, plots=False)
+    plan = load_plan(out)
+    speed = np.abs(np.asarray(plan["trajectory"]["actuator_velocities_m_s"])).max()
+    assert 0.0097 < speed <= 0.01                        # lengthened just enough (1 % margin)
+    fast = run_plan((0.0, 0.0), target, model=model, platform=real, plots=False)
+    assert summary["duration_s"] > 2.5 * fast["duration_s"]
+    with pytest.raises(AnkleRehabError, match=r"--duration = 2 s: .* top speed 0.01 m/s; allowed >= \d"):
+        run_plan((0.0, 0.0), target, duration=2.0, model=model, platform=slow, out=tmp_path / "no.json")
+    assert not (tmp_path / "no.json").exists()
+
+
+def test_collocation_plan_keeps_the_platforms_top_speed(tmp_path):
+    """Found by executing one: a 15 deg dorsi/plantar cycle at the default duration needs an actuator
+    4 speed of 0.0675 m/s without the limit, and the executor refuses such a plan (0.066 m/s)."""
+    from optimize import plan as PL
+
+    plan = _plan(tmp_path, "--exercise", "dorsi_plantar", "--amplitude", "15,0")
+    top = PL.default_platform().speed_max
+    speed = np.abs(np.asarray(plan["trajectory"]["actuator_velocities_m_s"])).max()
+    assert speed <= top and plan["limits"]["actuator_speed_max_m_s"] == top
+    assert speed > 0.9 * top  # the limit is active: this cycle wants more
