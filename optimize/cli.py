@@ -188,6 +188,13 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
                 raise AnkleRehabError(f"{option} needs --method collocation (the key-point spline of thesis 6.3 is "
                                       "a point-to-point path with its own constraints)")
     exercise_info = {"type": exercise, "method": method, "start_rad": list(start), "end_rad": list(end)}
+    # every pose asked for must be in the model's range and the robot's reach, before any work
+    asked = [("--from", start), ("--to", end)] + [(f"--via {k + 1}", v) for k, v in enumerate(via or [])]
+    for option, pose in asked:
+        model.check_pose(pose, option)
+        problem_text = PL.outside_stroke([pose], model=model, platform=plat, what=option)
+        if problem_text:
+            raise AnkleRehabError(f"the robot cannot reach {problem_text}")
     if method == "spline":
         free_end = (False, True) if (np.allclose(start, SP.TABLE_6_3_START) and np.allclose(end, SP.TABLE_6_3_END)) else (False, False)
         settings = SP.SplineSettings(n_segments=segments, end_free=free_end)
@@ -203,6 +210,10 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
         # the actuators' top speed: the default duration is lengthened to respect it (speeds scale
         # with 1/T along the same path); a duration asked for that needs more is refused
+        problem_text = PL.outside_stroke(q[::10], model=model, platform=plat, what="the optimal path passes")
+        if problem_text:  # the key-point NLP (thesis 6.3) knows the ankle, not the robot
+            raise SolverError(f"plan: {problem_text}; no plan written. Collocation keeps the stroke: "
+                              "--method collocation")
         speed = PL.peak_actuator_speed(q, qd, model=model, platform=plat)
         if plat.speed_max is not None and speed > plat.speed_max:
             T_min = T * speed / plat.speed_max
@@ -260,7 +271,7 @@ def register(group) -> None:
     @group.command("plan")
     @click.option("--from", "from_", default="0,0", show_default=True,
                   help="start pose A,S in degrees (the centre of a cyclic exercise)")
-    @click.option("--to", "to", default=None, help="target pose A,S in degrees  [default: 40,25; not for cyclic exercises]")
+    @click.option("--to", "to", default=None, help="target pose A,S in degrees  [default: 20,10; not for cyclic exercises]")
     @click.option("--method", type=click.Choice(["spline", "collocation"]), default="spline", show_default=True)
     @click.option("--exercise", type=click.Choice(EXERCISES), default="point_to_point", show_default=True,
                   help="collocation: the exercise type")
@@ -289,7 +300,8 @@ def register(group) -> None:
         if cyclic and to is not None:
             raise AnkleRehabError(f"--to is not used by the cyclic exercise {exercise} (it runs about --from)")
         start = _pair(from_, "--from")
-        end = start if cyclic else _pair("40,25" if to is None else to, "--to")
+        # default: inside the robot's workspace (the thesis's Table 6.3 target, 40,25, is not: foot X 47.8 deg)
+        end = start if cyclic else _pair("20,10" if to is None else to, "--to")
         if duration is not None and not (math.isfinite(duration) and duration > 0):
             raise AnkleRehabError(f"--duration = {duration}: must be positive")
         if segments < 2:

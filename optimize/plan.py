@@ -254,6 +254,23 @@ def peak_actuator_speed(q, qdot, *, model, platform: PlatformKinematics) -> floa
     return float(np.max(np.abs(actuator_motion(q, qdot, model=model, platform=platform)[3])))
 
 
+def outside_stroke(q, *, model, platform: PlatformKinematics, what: str = "pose"):
+    """None when every pose of q (n x 2) is inside the actuators' stroke, else a message naming the
+    first pose outside it, the actuator, its length and the stroke."""
+    if platform.length_range is None:
+        return None
+    lo, hi = platform.length_range
+    q = np.asarray(q, float).reshape(-1, 2)
+    e, _, L, _ = actuator_motion(q, np.zeros_like(q), model=model, platform=platform)
+    bad = (L < lo - 1e-9) | (L > hi + 1e-9)
+    if not bad.any():
+        return None
+    k, i = (int(v[0]) for v in np.nonzero(bad))
+    return (f"{what} ({np.degrees(q[k, 0]):.1f}, {np.degrees(q[k, 1]):.1f}) deg, foot XYZ Euler "
+            f"({', '.join(f'{v:.1f}' for v in np.degrees(e[k]))}) deg: actuator {i + 1} length {L[k, i]:.4f} m is "
+            f"outside its stroke [{lo:.4f}, {hi:.4f}] m (the robot's workspace: `anklerehab robot workspace`)")
+
+
 def build_plan(t, q, qdot, *, model, platform: PlatformKinematics, exercise: Mapping, limits: Mapping,
                weights: Mapping[str, float], solver: Mapping, control_period_s: float = DEFAULT_CONTROL_PERIOD_S,
                impedance: list[dict] | None = None, extra_provenance: Mapping | None = None) -> dict:

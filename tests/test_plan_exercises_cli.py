@@ -144,3 +144,18 @@ def test_collocation_plan_keeps_the_platforms_top_speed(tmp_path):
     speed = np.abs(np.asarray(plan["trajectory"]["actuator_velocities_m_s"])).max()
     assert speed <= top and plan["limits"]["actuator_speed_max_m_s"] == top
     assert speed > 0.9 * top  # the limit is active: this cycle wants more
+
+
+def test_poses_out_of_the_robots_reach_are_refused_before_any_work(tmp_path, model):
+    """The thesis's Table 6.3 target (40, 25) deg is a pose the platform cannot take (actuator 1
+    below its stroke): refused with the pose, actuator, length and stroke named."""
+    from optimize.cli import run_plan
+
+    out = tmp_path / "p.json"
+    with pytest.raises(AnkleRehabError, match=r"cannot reach --to \(40.0, 25.0\) deg.*actuator 1 length 0.34\d+ m "
+                                              r"is outside its stroke \[0.3625, 0.4625\] m"):
+        run_plan((0.0, 0.0), (math.radians(40), math.radians(25)), model=model, out=out)
+    with pytest.raises(AnkleRehabError, match=r"cannot reach --via 1"):
+        run_plan((0.0, 0.0), (0.2, 0.1), method="collocation", exercise="waypoints",
+                 via=[(math.radians(40), math.radians(25))], model=model, out=out)
+    assert not out.exists()
