@@ -32,10 +32,12 @@ EXERCISES = ("point_to_point", "waypoints", "dorsi_plantar", "inversion_eversion
 DEFAULT_PEAK_SPEED_DEG_S = 20.0  # the default duration's peak path speed (also the spline method's)
 
 
-def build_exercise(kind: str, start, end, duration=None, via=None, amplitude=None, hold_s=None):
+def build_exercise(kind: str, start, end, duration=None, via=None, amplitude=None, hold_s=None, periodic=False):
     """The collocation exercise a ``plan`` command asks for (angles in rad, times in s). Without a
     duration, the move takes a minimum-jerk time law's duration at a 20 deg/s peak path speed over
-    the waypoint polygon (at least 1 s); for ``hold`` that is the move and ``hold_s`` is added."""
+    the waypoint polygon (at least 1 s); for ``hold`` that is the move and ``hold_s`` is added.
+    Cycles start and end at rest at ``start`` unless ``periodic`` (periodic q, q̇: continuous
+    repetitions, but the plan starts in motion)."""
     from optimize import collocation as C
     from optimize.spline_problem import min_jerk_duration
 
@@ -48,6 +50,8 @@ def build_exercise(kind: str, start, end, duration=None, via=None, amplitude=Non
                               f"circumduction), not {kind}")
     if hold_s is not None and kind != "hold":
         raise AnkleRehabError(f"--hold is for --exercise hold, not {kind}")
+    if periodic and kind not in ("dorsi_plantar", "inversion_eversion", "circumduction"):
+        raise AnkleRehabError(f"--periodic is for the cyclic exercises, not {kind}")
 
     def timed(points):
         if duration is not None:
@@ -73,8 +77,9 @@ def build_exercise(kind: str, start, end, duration=None, via=None, amplitude=Non
     if any(not amplitude[i] > 0 for i in used):
         raise AnkleRehabError(f"--amplitude = {np.degrees(amplitude).round(3).tolist()} deg: "
                               f"{kind} needs a positive {' and '.join(('A', 'S')[i] for i in used)}")
-    probe = C.cyclic(kind, amplitude, 1.0, centre=start)
-    return C.cyclic(kind, amplitude, timed(probe.points), centre=start)
+    make = C.cyclic if periodic else C.cycle_from_rest
+    probe = make(kind, amplitude, 1.0, centre=start)
+    return make(kind, amplitude, timed(probe.points), centre=start)
 
 
 def _load_limits(path, model):
@@ -164,7 +169,7 @@ def _plots(out: Path, problem, result, start, end, weights):
 def run_plan(start, end, method="spline", segments=4, duration=None, weights=None, out=None,
              period=None, model=None, platform=None, plots=True, exercise="point_to_point", via=None,
              amplitude=None, hold_s=None, limits=None, scheme="trapezoidal", intervals=None,
-             free_time=False) -> dict:
+             free_time=False, periodic=False) -> dict:
     """The ``plan`` command as a function: returns the JSON summary; writes the plan only on success.
     ``exercise`` other than point_to_point, ``limits`` (a collocation.Limits), ``scheme``,
     ``intervals`` and ``free_time`` are for the collocation method."""
@@ -183,7 +188,7 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     if method == "spline":
         for given, option in ((exercise != "point_to_point", "--exercise " + str(exercise)), (limits is not None, "--limits"),
                               (scheme != "trapezoidal", "--scheme"), (intervals is not None, "--intervals"),
-                              (free_time, "--free-time")):
+                              (free_time, "--free-time"), (periodic, "--periodic")):
             if given:
                 raise AnkleRehabError(f"{option} needs --method collocation (the key-point spline of thesis 6.3 is "
                                       "a point-to-point path with its own constraints)")
@@ -227,7 +232,7 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         stats = dict(res.stats, cost_initial=res.cost_initial, cost_final=res.cost_final,
                      keypoints_rad=res.keypoints.tolist())
     else:
-        ex = build_exercise(exercise, start, end, duration, via, amplitude, hold_s)
+        ex = build_exercise(exercise, start, end, duration, via, amplitude, hold_s, periodic)
         limits = C.Limits() if limits is None else limits
         n_intervals = intervals if intervals is not None else max(8 * segments, 30, 10 * (len(ex.waypoints) - 1))
         settings = C.CollocationSettings(n_intervals=n_intervals, scheme=scheme, free_time=free_time)
@@ -278,6 +283,9 @@ def register(group) -> None:
     @click.option("--via", default=None, help="waypoints: the poses between --from and --to, 'A,S;A,S' in degrees")
     @click.option("--amplitude", default=None, help="cyclic exercises: amplitudes A,S in degrees about --from")
     @click.option("--hold", "hold_s", type=float, default=None, help="hold: time in s held at --to after the move")
+    @click.option("--periodic", is_flag=True,
+                  help="cycles: periodic in angle and velocity (continuous repetitions; the plan starts in motion) "
+                       "instead of rest to rest at --from")
     @click.option("--segments", type=int, default=4, show_default=True, help="key-point segments")
     @click.option("--duration", type=float, default=None,
                   help="duration in s (of the move, for hold; default from a 20 deg/s peak speed)")
@@ -291,8 +299,8 @@ def register(group) -> None:
     @click.option("--free-time", is_flag=True, help="collocation: optimise the duration too (--duration is the first guess)")
     @click.option("--out", type=click.Path(dir_okay=False), required=True, help="plan JSON to write")
     @click.option("--json", "as_json", is_flag=True, help="print a JSON summary")
-    def plan_cmd(from_, to, method, exercise, via, amplitude, hold_s, segments, duration, weights, limits_file,
-                 scheme, intervals, free_time, out, as_json):
+    def plan_cmd(from_, to, method, exercise, via, amplitude, hold_s, periodic, segments, duration, weights,
+                 limits_file, scheme, intervals, free_time, out, as_json):
         """Optimal path (thesis 6.3 key-point spline, or direct collocation) -> exercise plan."""
         from biomech.model import build_default_model
 
@@ -313,7 +321,8 @@ def register(group) -> None:
         summary = run_plan(start, end, method, segments, duration, _load_weights(weights), out, model=model,
                            exercise=exercise, via=_points(via, "--via") if via is not None else None,
                            amplitude=_pair(amplitude, "--amplitude") if amplitude is not None else None,
-                           hold_s=hold_s, limits=limits, scheme=scheme, intervals=intervals, free_time=free_time)
+                           hold_s=hold_s, limits=limits, scheme=scheme, intervals=intervals, free_time=free_time,
+                           periodic=periodic)
         if as_json:
             from anklerehab.cli import emit_json
             emit_json(summary)

@@ -25,8 +25,8 @@ trapezoidal rule, or Simpson's rule through the midpoints for Hermite-Simpson.
 Constraints: the anatomical range, |q̇| ≤ v_max, |q̈| ≤ a_max, |q⃛| ≤ j_max (q̈ from the dynamics,
 q⃛ by differences), per-ligament force ≤ limit, stroke and force limits, at the nodes (and the
 Hermite-Simpson midpoints); boundary conditions per exercise type (every exercise starts with
-relaxed ligaments, δ2 = 0; point-to-point and waypoints rest to rest, cyclic periodic in q and q̇,
-holds at end range at rest).
+relaxed ligaments, δ2 = 0; point-to-point and waypoints rest to rest, cyclic periodic in q and q̇
+(``cycle_from_rest``: a cycle as rest-to-rest waypoints), holds at end range at rest).
 
 Numerics: the NLP uses the model with the smooth slack/taut switch of the ligament law
 (``CollocationSettings.ligament_smoothing``, a strain width; biomech.ligament.elastic_force): the
@@ -121,6 +121,21 @@ def cyclic(kind: str, amplitude_rad, duration_s: float, centre=(0.0, 0.0), n_poi
     else:
         raise AnkleRehabError(f"cyclic exercise kind = {kind!r}: allowed dorsi_plantar, inversion_eversion, circumduction")
     return Exercise(f"cyclic_{kind}", tuple((float(f), tuple(p)) for f, p in zip(fr, pts)), duration_s, cyclic=True)
+
+
+def cycle_from_rest(kind: str, amplitude_rad, duration_s: float, centre=(0.0, 0.0), n_points: int = 8) -> Exercise:
+    """One cycle of ``cyclic``'s kinds that starts and ends at rest at ``centre`` (what a robot
+    needs to begin from a still foot; repetitions pause there): the cycle's points as waypoints
+    passed in motion, timed in proportion to the polygon's length; a circumduction goes out from
+    the centre to its ellipse and back."""
+    pts = cyclic(kind, amplitude_rad, duration_s, centre, n_points).points
+    c = np.asarray(centre, float)
+    if not np.allclose(pts[0], c):
+        pts = np.vstack([c, pts, c])
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    fr = np.r_[0.0, np.cumsum(seg)] / np.sum(seg)
+    fr[-1] = 1.0
+    return Exercise(kind, tuple((float(f), tuple(p)) for f, p in zip(fr, pts)), duration_s)
 
 
 def hold_at_end_range(start, target, move_s: float, hold_s: float) -> Exercise:

@@ -27,9 +27,9 @@ def test_cyclic_dorsi_plantar_plan_under_a_limits_file(tmp_path):
     q = np.asarray(plan["trajectory"]["q_rad"])
     qd = np.asarray(plan["trajectory"]["qdot_rad_s"])
     t = np.asarray(plan["trajectory"]["time_s"])
-    assert plan["exercise"]["type"] == "dorsi_plantar" and plan["exercise"]["cyclic"] is True
-    np.testing.assert_allclose(q[-1], q[0], atol=1e-6)                   # periodic: a cycle ends where it
-    np.testing.assert_allclose(qd[-1], qd[0], atol=1e-6)                 # starts, at the same velocity
+    assert plan["exercise"]["type"] == "dorsi_plantar" and plan["exercise"]["cyclic"] is False
+    np.testing.assert_allclose(q[[0, -1]], 0.0, atol=1e-9)               # from rest at --from, back to rest
+    np.testing.assert_allclose(qd[[0, -1]], 0.0, atol=1e-9)
     # it passes both turning points of the cycle at a quarter and three quarters of the duration
     for frac, target in ((0.25, 10.0), (0.75, -10.0)):
         k = int(np.argmin(np.abs(t - frac * t[-1])))
@@ -52,12 +52,30 @@ def test_waypoints_plan_passes_its_via_point(tmp_path):
     np.testing.assert_allclose(np.degrees(q[-1]), [15.0, 0.0], atol=1e-5)
 
 
+def test_periodic_cycle_plan(tmp_path):
+    plan = _plan(tmp_path, "--exercise", "inversion_eversion", "--amplitude", "0,8", "--duration", "2.5",
+                 "--intervals", "24", "--periodic")
+    q, qd = np.asarray(plan["trajectory"]["q_rad"]), np.asarray(plan["trajectory"]["qdot_rad_s"])
+    assert plan["exercise"]["cyclic"] is True
+    np.testing.assert_allclose(q[-1], q[0], atol=1e-6)                   # periodic: it ends where it starts,
+    np.testing.assert_allclose(qd[-1], qd[0], atol=1e-6)                 # at the same velocity
+    assert math.degrees(np.abs(qd[0]).max()) > 1.0                       # ... which is not rest
+
+
 def test_exercise_requests_build_the_intended_structure():
     ex = build_exercise("hold", (0.0, 0.0), (0.3, 0.1), duration=2.0, hold_s=3.0)
     assert ex.duration_s == pytest.approx(5.0) and ex.hold_fraction == pytest.approx(0.6)
-    ex = build_exercise("circumduction", (0.05, 0.0), (0.05, 0.0), duration=4.0, amplitude=(0.2, 0.1))
+    ex = build_exercise("circumduction", (0.05, 0.0), (0.05, 0.0), duration=4.0, amplitude=(0.2, 0.1),
+                        periodic=True)
     assert ex.cyclic and np.allclose(ex.points[0], ex.points[-1])
     assert np.allclose(np.ptp(ex.points, axis=0), [0.4, 0.2])           # semi-axes about --from
+    # rest to rest (the default): out from --from to the ellipse, around, and back, timed by length
+    ex = build_exercise("circumduction", (0.05, 0.0), (0.05, 0.0), duration=4.0, amplitude=(0.2, 0.1))
+    assert not ex.cyclic and np.allclose(ex.points[[0, -1]], [0.05, 0.0])
+    assert np.allclose(np.ptp(ex.points, axis=0), [0.4, 0.2])
+    fr = np.array([w[0] for w in ex.waypoints])
+    seg = np.linalg.norm(np.diff(ex.points, axis=0), axis=1)
+    np.testing.assert_allclose(np.diff(fr), seg / seg.sum())
     # without a duration: a minimum-jerk move at a 20 deg/s peak path speed over the waypoint polygon
     ex = build_exercise("point_to_point", (0.0, 0.0), (math.radians(30), 0.0))
     assert ex.duration_s == pytest.approx(1.875 * 30 / 20)
@@ -70,6 +88,7 @@ def test_exercise_requests_build_the_intended_structure():
     (dict(kind="inversion_eversion", amplitude=(0.2, 0.0)), "needs a positive S"),
     (dict(kind="hold", hold_s=-1.0), "hold time"),
     (dict(kind="hold", amplitude=(0.1, 0.1), hold_s=1.0), "--amplitude is for the cyclic"),
+    (dict(kind="waypoints", via=[(0.1, 0.1)], periodic=True), "--periodic is for the cyclic"),
     (dict(kind="spiral"), "allowed point_to_point"),
 ])
 def test_bad_exercise_requests_are_refused(kwargs, message):
