@@ -78,7 +78,7 @@ def test_cli_execute_writes_plots_and_json(tmp_path, robot, plan, model, monkeyp
     r = CliRunner().invoke(main_group, ["execute", str(path), "--sim", "--out", str(tmp_path / "out"), "--json"],
                            catch_exceptions=False)
     assert r.exit_code == 0, r.output
-    s = json.loads(r.output)
+    s = json.loads(r.stdout)  # stdout only: stderr may announce a one-off compile
     assert set(s["rms_error_deg"]) == {"x", "y", "z"} and s["safety_events"] == []
     assert s["peak_actuator_force_N"] > 0 and s["peak_ligament_tension_N"] >= 0
     for f in s["plots"]:

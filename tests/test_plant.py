@@ -154,7 +154,7 @@ def test_cli_simulate_json(tmp_path):
     res = CliRunner().invoke(main_group, ["robot", "simulate", "--duration", "0.2", "--hold", "0.1", "--period", "2",
                                           "--out", str(tmp_path), "--json"])
     assert res.exit_code == 0, res.output
-    data = json.loads(res.output)  # exactly one JSON object on stdout
+    data = json.loads(res.stdout)  # exactly one JSON object on stdout (stderr may announce a compile)
     assert set(data["rms_tracking_error_deg"]) == {"x", "y", "z"}
     assert data["peak_actuator_force_N"] > 0 and data["safety_events"] == []
     for p in data["plots"]:

@@ -250,7 +250,7 @@ def test_cli_ik_json(plat):
     _, platform = plat
     r = _run(["robot", "ik", "--x", "20", "--y", "-10", "--z", "15", "--json"])
     assert r.exit_code == 0, r.output
-    out = json.loads(r.output)
+    out = json.loads(r.stdout)
     th = np.radians([20, -10, 15])
     assert np.allclose(out["lengths_m"], platform.lengths(th))
     assert np.array(out["jacobian"]).shape == (4, 3)
@@ -293,7 +293,7 @@ def test_cli_ik_singular_three_link_file_exits_2(tmp_path):
 def test_cli_workspace_json_and_maps(tmp_path):
     r = _run(["robot", "workspace", "--out", str(tmp_path), "--no-variation", "--json"])
     assert r.exit_code == 0, r.output
-    out = json.loads(r.output)
+    out = json.loads(r.stdout)
     assert set(out["limits_deg"]) == {"x", "y", "z"} and set(out["moment_capacity_Nm"]) == {"x", "y", "z"}
     x_lo, x_hi = out["limits_deg"]["x"]
     assert x_lo < 0 < x_hi and out["limits_deg"]["y"][0] == pytest.approx(-out["limits_deg"]["y"][1])
