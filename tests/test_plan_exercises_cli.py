@@ -178,3 +178,32 @@ def test_poses_out_of_the_robots_reach_are_refused_before_any_work(tmp_path, mod
         run_plan((0.0, 0.0), (0.2, 0.1), method="collocation", exercise="waypoints",
                  via=[(math.radians(40), math.radians(25))], model=model, out=out)
     assert not out.exists()
+
+
+def test_spline_path_that_leaves_the_stroke_is_refused(tmp_path, model):
+    """A stand-in platform whose actuator 1 dips below its stroke half way along the X Euler angle
+    of the path while both ends are inside: the key-point path is refused, nothing is written."""
+    from anklerehab.errors import SolverError
+    from optimize import plan as PL
+    from optimize.cli import run_plan
+
+    real = PL.default_platform()
+    x_end = 0.38  # about the foot X angle of the (20, 10) deg target
+
+    def lengths(e):
+        L = real.lengths(e)
+        L[0] = 0.40 - 2.0 * e[0] * (x_end - e[0])  # 0.40 m at both ends, ~0.33 m mid-path
+        return L
+
+    def jacobian(e):
+        J = real.jacobian(e)
+        J[0] = [-2.0 * (x_end - 2 * e[0]), 0.0, 0.0]
+        return J
+
+    dipping = PL.PlatformKinematics(lengths, jacobian, real.n_links, length_range=(0.36, 0.47),
+                                    speed_max=real.speed_max)
+    out = tmp_path / "p.json"
+    with pytest.raises(SolverError, match=r"optimal path passes .* actuator 1 length 0\.3\d+ m is outside its "
+                                          r"stroke \[0.3600, 0.4700\] m.*--method collocation"):
+        run_plan((0.0, 0.0), (math.radians(20), math.radians(10)), model=model, platform=dipping, out=out)
+    assert not out.exists()
