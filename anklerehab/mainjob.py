@@ -111,7 +111,8 @@ def exercise_plan(model, out: Path, echo) -> dict:
 def run_main_job(out: Path, echo=click.echo) -> dict:
     from biomech.cli import model_summary, wrench_at, write_passive_outputs, write_simulation_outputs
     from biomech.model import build_default_model
-    from biomech.simulate import ACTIVATION_CASE_MEANING, ACTIVATION_CASES, passive_ramp, simulate_activation
+    from biomech.simulate import (ACTIVATION_CASE_MEANING, ACTIVATION_CASES, NATURAL_RANGE_MAX_DEG, beyond_natural_range,
+                                  passive_ramp, simulate_activation)
 
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -153,8 +154,15 @@ def run_main_job(out: Path, echo=click.echo) -> dict:
         result = write_simulation_outputs(model, traj, muscles, out / "activation", stem=f"case_{case}")
         summary["activation"][case] = result
         e = result["final_euler_deg"]
+        past = beyond_natural_range([e["x"], e["y"]])
+        notes = ([] if result["within_model_range"] else ["left the model range"]) + \
+            [f"beyond Table 3.1's {NATURAL_RANGE_MAX_DEG[k]:g} deg {k}" for k in past]
+        result["beyond_natural_range"] = past
         echo(f"  case {case} ({ACTIVATION_CASE_MEANING[case]:27s}): X {e['x']:+6.1f}  Y {e['y']:+6.1f}  Z {e['z']:+6.1f} deg"
-             f"{'' if result['within_model_range'] else '  (left the model range)'}")
+             + (f"  ({'; '.join(notes)})" if notes else ""))
+    if any(r["beyond_natural_range"] for r in summary["activation"].values()):
+        echo("  (the thesis has every case within Table 3.1; the known disagreement is explained in "
+             "tests/test_activation_cases.py)")
 
     summary["stiffness"] = stiffness_map(model, out)
     echo(f"\nankle stiffness at neutral [N m/rad]: {np.round(summary['stiffness']['K_neutral_Nm_per_rad'], 2).tolist()}")

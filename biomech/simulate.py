@@ -22,6 +22,19 @@ ACTIVATION_CASES = {
 }
 ACTIVATION_CASE_MEANING = {"A": "plantarflexion", "B": "dorsiflexion", "C": "inversion & plantarflexion",
                            "D": "eversion & dorsiflexion"}
+# Natural range of motion of the foot, XYZ Euler angles (thesis Table 3.1, Siegler et al.: the largest
+# maximum over subjects, deg); the thesis reports every Table 6.1 case within it.
+NATURAL_RANGE_MAX_DEG = {"plantarflexion": 45.75, "dorsiflexion": 29.8, "inversion": 22.0, "eversion": 17.0}
+
+
+def beyond_natural_range(euler_xyz_deg) -> list[str]:
+    """The Table 3.1 limits a foot orientation (X, Y Euler angles in deg) is past."""
+    x, y = float(euler_xyz_deg[0]), float(euler_xyz_deg[1])
+    r = NATURAL_RANGE_MAX_DEG
+    return [name for name, past in (("plantarflexion", x > r["plantarflexion"]), ("dorsiflexion", -x > r["dorsiflexion"]),
+                                    ("inversion", y > r["inversion"]), ("eversion", -y > r["eversion"])) if past]
+
+
 # The thesis passes a step activation through a low-pass filter; its time constant is not given.
 ACTIVATION_FILTER_TAU_S = 0.05  # assumed (spec ch5 3.2)
 

@@ -4,9 +4,10 @@ motion (thesis Table 3.1 maxima: plantarflexion 45.75, dorsiflexion 29.8, invers
 import numpy as np
 import pytest
 
-from biomech.simulate import ACTIVATION_CASES, equilibrium_pose, simulate_activation
+from biomech.simulate import (ACTIVATION_CASES, NATURAL_RANGE_MAX_DEG, beyond_natural_range, equilibrium_pose,
+                              simulate_activation)
 
-TABLE_3_1_MAX_DEG = {"plantarflexion": 45.75, "dorsiflexion": 29.8, "inversion": 22.0, "eversion": 17.0}
+TABLE_3_1_MAX_DEG = NATURAL_RANGE_MAX_DEG
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +38,8 @@ def test_each_case_moves_in_its_direction(finals):
 def test_final_orientation_within_the_natural_range(finals, case):
     x, y, _ = finals[1][case]
     assert -TABLE_3_1_MAX_DEG["dorsiflexion"] <= x <= TABLE_3_1_MAX_DEG["plantarflexion"]
+    # 2 deg allowance in eversion: case D ends at -18.6 deg, 1.6 deg past Table 3.1's largest
+    # eversion maximum (17 deg; its subjects' maxima range 10-17 deg, SD 4.5 deg)
     assert -TABLE_3_1_MAX_DEG["eversion"] - 2.0 <= y <= TABLE_3_1_MAX_DEG["inversion"]
 
 
@@ -52,3 +55,11 @@ def test_final_orientation_within_the_natural_range(finals, case):
     "thesis's, does not have"))
 def test_plantarflexor_case_within_the_natural_range(finals):
     assert finals[1]["A"][0] <= TABLE_3_1_MAX_DEG["plantarflexion"]
+
+
+def test_beyond_natural_range_names_each_limit():
+    assert beyond_natural_range([0.0, 0.0]) == []
+    assert beyond_natural_range([45.7, -16.9]) == []
+    assert beyond_natural_range([46.0, 0.0]) == ["plantarflexion"]
+    assert beyond_natural_range([-30.0, 23.0]) == ["dorsiflexion", "inversion"]
+    assert beyond_natural_range([0.0, -17.5]) == ["eversion"]
