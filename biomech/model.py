@@ -139,6 +139,8 @@ class AnkleModel:
     f_rhs_passive: ca.Function = field(default=None, repr=False)
     f_wrench_map: ca.Function = field(default=None, repr=False)  # q -> G (2x6): Q_ext = G w, w = [F; M at x_E]  # (x=[q, qd, delta2], w_ext, p) -> (x_dot, f_lig, f_mus)
     f_static_given_f_mus: ca.Function = field(default=None, repr=False)  # (q, p, f_mus) -> f_static's outputs
+    # with_ligament_smoothing's variants of this model by width, built once (a memo, not model data)
+    _smoothing_variants: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # -- sizes and indices -------------------------------------------------------------
     @property
@@ -211,10 +213,13 @@ class AnkleModel:
     def with_ligament_smoothing(self, width: float) -> "AnkleModel":
         """The same model (data, parameters, axes) with its Functions rebuilt by the one definition
         (_build_functions) with ``ligament.elastic_force``'s smooth slack/taut switch of strain width
-        ``width`` (0: the exact law). For gradient-based optimal control."""
+        ``width`` (0: the exact law). For gradient-based optimal control. Built once per width (a
+        rebuild takes ~0.2 s, and every optimisation problem asks for it)."""
         width = float(width)
         if width == self.ligament_smoothing:
             return self
+        if width in self._smoothing_variants:
+            return self._smoothing_variants[width]
         from dataclasses import replace  # noqa: PLC0415
         from types import SimpleNamespace  # noqa: PLC0415
 
@@ -224,7 +229,8 @@ class AnkleModel:
         functions = _build_functions(self.axes, lig, mus, self.p_nominal.size, self.lambda1, self.relaxation_time,
                                      self.muscle_vmax, self.x_E0, inertia, self.gravity_G, self.constants,
                                      self.dissipative, width)
-        return replace(self, ligament_smoothing=width, **functions)
+        variant = self._smoothing_variants[width] = replace(self, ligament_smoothing=width, **functions)
+        return variant
 
 
 def _body_point(axes: kinematics.BiaxialAxes, body: str, q, p_G0):

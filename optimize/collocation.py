@@ -55,7 +55,7 @@ import casadi as ca
 import numpy as np
 
 from anklerehab.errors import AnkleRehabError, ModelRangeError
-from optimize.spline_problem import SUCCESS_STATUSES, element_names, weight_vector
+from optimize.spline_problem import SUCCESS_STATUSES, element_names, smoothed_model, weight_vector
 
 SCHEMES = ("trapezoidal", "hermite-simpson")
 NO_LIMIT = 1e6  # stands for "unlimited" inside parameters (Ipopt needs finite constraint values)
@@ -344,22 +344,6 @@ def _min_jerk(exercise, N: int, T: float):
         qd[sel] = np.outer((30 * s**2 - 60 * s**3 + 30 * s**4) / d, dp)
         qdd[sel] = np.outer((60 * s - 180 * s**2 + 120 * s**3) / d**2, dp)
     return q, qd, qdd
-
-
-_SMOOTHED: dict = {}
-
-
-def smoothed_model(model, width: float):
-    """``model`` with the smooth ligament law of strain width ``width`` (biomech.model.AnkleModel.
-    with_ligament_smoothing), built once per model. Models without that method (stand-ins with a
-    smooth law of their own) are used as they are."""
-    if not width or not hasattr(model, "with_ligament_smoothing"):
-        return model
-    key = (id(model), float(width))
-    hit = _SMOOTHED.get(key)
-    if hit is None or hit[0] is not model:  # the model is kept alive in the entry, so ids stay unique
-        hit = _SMOOTHED[key] = (model, model.with_ligament_smoothing(width))
-    return hit[1]
 
 
 def _node_functions(model, f_plat, nx: int, n_d: int, n_w: int, check_only: bool = False):

@@ -172,6 +172,13 @@ def static_cost_terms(model, Q, p):
     return ca.vertcat(t_lig**2, f_mus**2, ca.sum1(M_a**2), ca.sum1(M_s**2))
 
 
+def smoothed_model(model, width: float):
+    """The model an NLP optimises on: ``model`` with the smooth ligament slack/taut switch of strain
+    width ``width`` (``AnkleModel.with_ligament_smoothing``; 0: ``model`` itself). Stand-in models
+    without that method (smooth laws of their own) are used as they are."""
+    return model.with_ligament_smoothing(width) if width and hasattr(model, "with_ligament_smoothing") else model
+
+
 def integrand_function(model) -> ca.Function:
     """(q, w, p) -> [t; μ]ᵀ W [t; μ] at one pose, one SX function around the model's ``f_static``
     (inlined), so the NLP maps one small scalar function instead of the six-output statics."""
@@ -304,9 +311,7 @@ class SplinePathProblem:
         w = ca.MX.sym("w", self.n_w)
         p = ca.MX.sym("p", self.n_p)
         P = self._keypoints(z, start, end_nom)
-        # the NLP's model: the same data with the smooth ligament switch (stand-ins have none)
-        smooth = s.ligament_smoothing > 0 and hasattr(model, "with_ligament_smoothing")
-        self.nlp_model = model.with_ligament_smoothing(s.ligament_smoothing) if smooth else model
+        self.nlp_model = smoothed_model(model, s.ligament_smoothing)
         self.f_point = integrand_function(self.nlp_model)
         self.compiled = False
         if compiled and s.hessian == "limited-memory":
