@@ -213,13 +213,14 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
             raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
         T = duration if duration is not None else SP.min_jerk_duration(res.length_final_rad)
         t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
-        # the actuators' top speed: the default duration is lengthened to respect it (speeds scale
-        # with 1/T along the same path); a duration asked for that needs more is refused
-        problem_text = PL.outside_stroke(q[::10], model=model, platform=plat, what="the optimal path passes")
+        motion = PL.actuator_motion(q, qd, model=model, platform=plat)  # also the plan's, below
+        problem_text = PL.outside_stroke(q, model=model, platform=plat, what="the optimal path passes", motion=motion)
         if problem_text:  # the key-point NLP (thesis 6.3) knows the ankle, not the robot
             raise SolverError(f"plan: {problem_text}; no plan written. Collocation keeps the stroke: "
                               "--method collocation")
-        speed = PL.peak_actuator_speed(q, qd, model=model, platform=plat)
+        # the actuators' top speed: the default duration is lengthened to respect it (speeds scale
+        # with 1/T along the same path); a duration asked for that needs more is refused
+        speed = float(np.max(np.abs(motion[3])))
         if plat.speed_max is not None and speed > plat.speed_max:
             T_min = T * speed / plat.speed_max
             if duration is not None:
@@ -227,11 +228,13 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
                                       f"above the actuators' top speed {plat.speed_max:g} m/s; allowed >= {T_min:.2f} s")
             T = 1.01 * T_min
             t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
+            motion = PL.actuator_motion(q, qd, model=model, platform=plat)
         impedance = PL.impedance_schedule(t_key)
         limits = {"end_tolerance_rad": list(settings.end_tolerance_rad), "proximity_rad": settings.proximity_rad}
         stats = dict(res.stats, cost_initial=res.cost_initial, cost_final=res.cost_final,
                      keypoints_rad=res.keypoints.tolist())
     else:
+        motion = None
         ex = build_exercise(exercise, start, end, duration, via, amplitude, hold_s, periodic)
         limits = C.Limits() if limits is None else limits
         n_intervals = intervals if intervals is not None else max(8 * segments, 30, 10 * (len(ex.waypoints) - 1))
@@ -255,7 +258,8 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
                              hold_s=ex.hold_fraction * res.duration_s, scheme=scheme, free_time=bool(free_time))
     plan = PL.build_plan(t, q, qd, model=model, platform=plat,
                          exercise=exercise_info,
-                         limits=limits, weights=weights, solver=stats, control_period_s=period, impedance=impedance)
+                         limits=limits, weights=weights, solver=stats, control_period_s=period, impedance=impedance,
+                         motion=motion)
     if out is not None:
         PL.save_plan(plan, out)
         summary["plan"] = str(out)

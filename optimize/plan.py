@@ -249,19 +249,15 @@ def actuator_motion(q, qdot, *, model, platform: PlatformKinematics):
     return e, edot, L, Ldot
 
 
-def peak_actuator_speed(q, qdot, *, model, platform: PlatformKinematics) -> float:
-    """The largest actuator speed |l̇| (m/s) along (q, q̇)."""
-    return float(np.max(np.abs(actuator_motion(q, qdot, model=model, platform=platform)[3])))
-
-
-def outside_stroke(q, *, model, platform: PlatformKinematics, what: str = "pose"):
+def outside_stroke(q, *, model, platform: PlatformKinematics, what: str = "pose", motion=None):
     """None when every pose of q (n x 2) is inside the actuators' stroke, else a message naming the
-    first pose outside it, the actuator, its length and the stroke."""
+    first pose outside it, the actuator, its length and the stroke. ``motion``: ``actuator_motion``
+    along q if already computed."""
     if platform.length_range is None:
         return None
     lo, hi = platform.length_range
     q = np.asarray(q, float).reshape(-1, 2)
-    e, _, L, _ = actuator_motion(q, np.zeros_like(q), model=model, platform=platform)
+    e, _, L, _ = actuator_motion(q, np.zeros_like(q), model=model, platform=platform) if motion is None else motion
     bad = (L < lo - 1e-9) | (L > hi + 1e-9)
     if not bad.any():
         return None
@@ -273,15 +269,17 @@ def outside_stroke(q, *, model, platform: PlatformKinematics, what: str = "pose"
 
 def build_plan(t, q, qdot, *, model, platform: PlatformKinematics, exercise: Mapping, limits: Mapping,
                weights: Mapping[str, float], solver: Mapping, control_period_s: float = DEFAULT_CONTROL_PERIOD_S,
-               impedance: list[dict] | None = None, extra_provenance: Mapping | None = None) -> dict:
-    """Assemble a plan from a trajectory already sampled at ``control_period_s``."""
+               impedance: list[dict] | None = None, extra_provenance: Mapping | None = None,
+               motion=None) -> dict:
+    """Assemble a plan from a trajectory already sampled at ``control_period_s``. ``motion``:
+    ``actuator_motion(q, qdot)`` if the caller already has it (it is the costly part)."""
     t = np.asarray(t, float)
     q = np.asarray(q, float).reshape(-1, 2)
     qdot = np.asarray(qdot, float).reshape(-1, 2)
     if not (t.shape[0] == q.shape[0] == qdot.shape[0]) or t.shape[0] < 2:
         raise AnkleRehabError(f"plan: time, q and qdot must have the same number (>= 2) of samples, got "
                               f"{t.shape[0]}, {q.shape[0]}, {qdot.shape[0]}")
-    e, edot, L, Ldot = actuator_motion(q, qdot, model=model, platform=platform)
+    e, edot, L, Ldot = actuator_motion(q, qdot, model=model, platform=platform) if motion is None else motion
     lim = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for k, v in limits.items()}
     lim.setdefault("q_lower_rad", np.asarray(model.q_lower, float).tolist())
     lim.setdefault("q_upper_rad", np.asarray(model.q_upper, float).tolist())
