@@ -1,6 +1,7 @@
 """CLI: ``anklerehab plan`` (optimal path -> exercise plan + plots) and ``anklerehab export``."""
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -45,12 +46,11 @@ def build_exercise(kind: str, start, end, duration=None, via=None, amplitude=Non
         raise AnkleRehabError(f"--exercise = {kind!r}: allowed {', '.join(EXERCISES)}")
     if via and kind != "waypoints":
         raise AnkleRehabError(f"--via is for --exercise waypoints, not {kind}")
-    if amplitude is not None and kind not in ("dorsi_plantar", "inversion_eversion", "circumduction"):
-        raise AnkleRehabError(f"--amplitude is for the cyclic exercises (dorsi_plantar, inversion_eversion, "
-                              f"circumduction), not {kind}")
+    if amplitude is not None and kind not in C.CYCLE_KINDS:
+        raise AnkleRehabError(f"--amplitude is for the cyclic exercises ({', '.join(C.CYCLE_KINDS)}), not {kind}")
     if hold_s is not None and kind != "hold":
         raise AnkleRehabError(f"--hold is for --exercise hold, not {kind}")
-    if periodic and kind not in ("dorsi_plantar", "inversion_eversion", "circumduction"):
+    if periodic and kind not in C.CYCLE_KINDS:
         raise AnkleRehabError(f"--periodic is for the cyclic exercises, not {kind}")
 
     def timed(points):
@@ -73,13 +73,12 @@ def build_exercise(kind: str, start, end, duration=None, via=None, amplitude=Non
     # cyclic, about --from
     if amplitude is None:
         raise AnkleRehabError(f"--exercise {kind} needs --amplitude A,S in degrees")
-    used = {"dorsi_plantar": (0,), "inversion_eversion": (1,), "circumduction": (0, 1)}[kind]
+    used = C.CYCLE_KINDS[kind]
     if any(not amplitude[i] > 0 for i in used):
         raise AnkleRehabError(f"--amplitude = {np.degrees(amplitude).round(3).tolist()} deg: "
                               f"{kind} needs a positive {' and '.join(('A', 'S')[i] for i in used)}")
-    make = C.cyclic if periodic else C.cycle_from_rest
-    probe = make(kind, amplitude, 1.0, centre=start)
-    return make(kind, amplitude, timed(probe.points), centre=start)
+    cycle = (C.cyclic if periodic else C.cycle_from_rest)(kind, amplitude, 1.0, centre=start)
+    return dataclasses.replace(cycle, duration_s=timed(cycle.points))
 
 
 def _load_limits(path, model):
@@ -308,7 +307,9 @@ def register(group) -> None:
         """Optimal path (thesis 6.3 key-point spline, or direct collocation) -> exercise plan."""
         from biomech.model import build_default_model
 
-        cyclic = exercise in ("dorsi_plantar", "inversion_eversion", "circumduction")
+        from optimize.collocation import CYCLE_KINDS
+
+        cyclic = exercise in CYCLE_KINDS
         if cyclic and to is not None:
             raise AnkleRehabError(f"--to is not used by the cyclic exercise {exercise} (it runs about --from)")
         start = _pair(from_, "--from")

@@ -103,6 +103,10 @@ def through_waypoints(points: Sequence, duration_s: float, fractions: Sequence[f
     return Exercise("waypoints", tuple((float(f), tuple(p)) for f, p in zip(fr, pts)), duration_s)
 
 
+# the cycle kinds, and the amplitude components (θa, θs) each one uses
+CYCLE_KINDS = {"dorsi_plantar": (0,), "inversion_eversion": (1,), "circumduction": (0, 1)}
+
+
 def cyclic(kind: str, amplitude_rad, duration_s: float, centre=(0.0, 0.0), n_points: int = 8) -> Exercise:
     """One cycle about ``centre``: 'dorsi_plantar' (θa ± A), 'inversion_eversion' (θs ± A) or
     'circumduction' (an ellipse with semi-axes (A_a, A_s))."""
@@ -119,7 +123,7 @@ def cyclic(kind: str, amplitude_rad, duration_s: float, centre=(0.0, 0.0), n_poi
         pts = [c + A * [np.cos(a), np.sin(a)] for a in ph]
         fr = ph / (2 * np.pi)
     else:
-        raise AnkleRehabError(f"cyclic exercise kind = {kind!r}: allowed dorsi_plantar, inversion_eversion, circumduction")
+        raise AnkleRehabError(f"cyclic exercise kind = {kind!r}: allowed {', '.join(CYCLE_KINDS)}")
     return Exercise(f"cyclic_{kind}", tuple((float(f), tuple(p)) for f, p in zip(fr, pts)), duration_s, cyclic=True)
 
 
@@ -193,11 +197,14 @@ class Limits:
         return out
 
 
-# the keys of a limits file (degrees where people type angles) and the Limits field each sets
-_LIMIT_FILE_KEYS = {"velocity_max_deg_s": "velocity_max_rad_s", "acceleration_max_deg_s2": "acceleration_max_rad_s2",
-                    "jerk_max_deg_s3": "jerk_max_rad_s3", "actuator_force_max_N": "actuator_force_max_N",
-                    "actuator_speed_max_m_s": "actuator_speed_max_m_s",
-                    "ligament_force_max_N": "ligament_force_max_N", "range_deg": None}
+# the scalar keys of a limits file (degrees where people type angles): the Limits field each sets
+# and its conversion to SI; besides them, ligament_force_max_N (name -> N) and range_deg
+_SCALAR_LIMIT_KEYS = {"velocity_max_deg_s": ("velocity_max_rad_s", math.radians),
+                      "acceleration_max_deg_s2": ("acceleration_max_rad_s2", math.radians),
+                      "jerk_max_deg_s3": ("jerk_max_rad_s3", math.radians),
+                      "actuator_force_max_N": ("actuator_force_max_N", float),
+                      "actuator_speed_max_m_s": ("actuator_speed_max_m_s", float)}
+_LIMIT_FILE_KEYS = (*_SCALAR_LIMIT_KEYS, "ligament_force_max_N", "range_deg")
 
 
 def limits_from_mapping(data, model, where: str = "limits") -> Limits:
@@ -210,13 +217,13 @@ def limits_from_mapping(data, model, where: str = "limits") -> Limits:
     if unknown:
         raise AnkleRehabError(f"{where}: unknown field(s) {', '.join(unknown)}; allowed: {', '.join(_LIMIT_FILE_KEYS)}")
     kw = {}
-    for key, field_name in _LIMIT_FILE_KEYS.items():
-        if key not in data or field_name is None or key == "ligament_force_max_N":
+    for key, (field_name, to_si) in _SCALAR_LIMIT_KEYS.items():
+        if key not in data:
             continue
         v = data[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
             raise AnkleRehabError(f"{where}: {key} = {v!r}: allowed a number in (0, inf)")
-        kw[field_name] = math.radians(v) if key.endswith(("_deg_s", "_deg_s2", "_deg_s3")) else float(v)
+        kw[field_name] = to_si(v)
     if "ligament_force_max_N" in data:
         lig = data["ligament_force_max_N"]
         if not isinstance(lig, Mapping) or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in lig.values()):
@@ -348,7 +355,7 @@ def _min_jerk(exercise, N: int, T: float):
 
 def _node_functions(model, f_plat, nx: int, n_d: int, n_w: int, check_only: bool = False):
     """The per-node SX functions of one model: 'node' (x, F, p, w) -> (ẋ, cost integrand, f_lig,
-    actuator lengths), 'dyn' (x, F, p) -> ẋ, 'moment' (x, F) -> robot moment, 'forces_for'
+    actuator lengths, actuator velocities), 'dyn' (x, F, p) -> ẋ, 'moment' (x, F) -> robot moment, 'forces_for'
     (x, q̈, p) -> the minimum-norm actuator forces that give q̈ (ẋ is affine in F). ``check_only``:
     one function (x, F, q̈_des, p, w) -> (ẋ, integrand, f_lig, minimum-norm force change to q̈_des)."""
     from biomech.kinematics import euler_xyz_from_R  # noqa: PLC0415  (one definition)
@@ -488,7 +495,7 @@ class CollocationProblem:
             h_seq = h / 2
             X_pts, L_pts = ca.horzcat(X, Xm), ca.horzcat(L_node, Ym[iL:iL + n_F, :])
             Ld_pts = ca.horzcat(Ld_node, Ym[iL + n_F:, :])
-            t_pts, U_pts = ca.horzcat(t_node, Ym[nx + 1:nx + 1 + n_lig, :]), ca.horzcat(Us, Ums)
+            t_pts, U_pts = ca.horzcat(t_node, Ym[nx + 1:iL, :]), ca.horzcat(Us, Ums)
         jerk = (acc_seq[:, 1:] - acc_seq[:, :-1]) / h_seq
         F2 = ca.sum1(U**2)
         cost = quad(c_node, None if s.scheme == "trapezoidal" else c_mid) + s.weight_jerk * h_seq * ca.sumsqr(jerk) \
