@@ -1,6 +1,7 @@
 """Exports of an exercise plan: OpenSim ``.mot`` (IK coordinates, degrees) and ``.sto`` (v3
 states table, radians; the robot's columns in a ``_robot.sto`` of their own), ROS 2
-``trajectory_msgs/JointTrajectory`` YAML, and CSV. Every file is written atomically (anklecore.io), so a
+``trajectory_msgs/JointTrajectory`` YAML (the actuators, as stroke or length, or the ankle
+coordinates; plans.ros2 and docs/ros2.rst), and CSV. Every file is written atomically (anklecore.io), so a
 failure leaves no partial file.
 
 Coordinates follow OpenSim/myo-sim: ``ankle_angle_<s> = -theta_a`` (dorsiflexion positive) and
@@ -19,6 +20,7 @@ import yaml
 from anklecore import __version__
 from anklecore.errors import AnkleRehabError
 from anklecore.io import write_text_atomic
+from plans.ros2 import JOINT_SETS, check_convention, check_joint_names
 
 FORMATS = ("mot", "sto", "ros2", "csv")
 
@@ -122,18 +124,38 @@ def _duration(t: float) -> dict:
     return {"sec": ns_total // 1_000_000_000, "nanosec": ns_total % 1_000_000_000}
 
 
-def ros2_trajectory(plan, joints: str = "actuators") -> dict:
-    """``trajectory_msgs/JointTrajectory`` as a dict: the four actuators (positions in m, the
-    robot's joints) by default, or the two ankle angles (``joints='ankle'``, rad)."""
+def stroke_zero(plan) -> float:
+    """The zero of the ``stroke`` positions (m): the retracted length every actuator reaches, the
+    plan's ``limits.actuator_length_range_m[0]`` (= ``Platform.length_range[0]``, plans.ros2)."""
+    rng = plan.get("limits", {}).get("actuator_length_range_m")
+    if rng is None:
+        raise AnkleRehabError("ros2 export: the plan records no actuator length range "
+                              "(limits.actuator_length_range_m), so its stroke has no zero; use positions 'length'")
+    return float(rng[0])
+
+
+def ros2_trajectory(plan, joints: str = "actuators", joint_names=None, positions: str = "stroke") -> dict:
+    """``trajectory_msgs/JointTrajectory`` as a dict.
+
+    ``joints='actuators'``: the robot's prismatic joints, positions (m) and velocities (m/s) as
+    ``positions='stroke'`` (``l - l_min``, the URDF's zero, :func:`stroke_zero`) or ``'length'``
+    (absolute, thesis (3.3)); names the plan's ``actuator_names`` (= the URDF's) unless
+    ``joint_names``. ``joints='ankle'``: the two ankle coordinates in OpenSim's convention
+    (:func:`opensim_coordinates`: ``ankle_angle_<s> = -theta_a``, ``subtalar_angle_<s> = theta_s``, rad).
+    """
     tr = plan["trajectory"]
     if joints == "actuators":
+        check_convention(positions, "ros2 export: positions")
         names = list(plan["actuator_names"])
-        pos, vel = tr["actuator_lengths_m"], tr["actuator_velocities_m_s"]
+        pos, vel = np.asarray(tr["actuator_lengths_m"], float), np.asarray(tr["actuator_velocities_m_s"], float)
+        if positions == "stroke":
+            pos = pos - stroke_zero(plan)
     elif joints == "ankle":
-        names = list(plan["joint_names"])
-        pos, vel = tr["q_rad"], tr["qdot_rad_s"]
+        names, pos, vel = opensim_coordinates(plan)
     else:
-        raise AnkleRehabError(f"ros2 export: joints = {joints!r}, expected 'actuators' or 'ankle'")
+        raise AnkleRehabError(f"ros2 export: joints = {joints!r}, allowed: {', '.join(JOINT_SETS)}")
+    if joint_names is not None:
+        names = list(check_joint_names(joint_names, "ros2 export: joint names", count=len(names)))
     points = [
         {"positions": [float(v) for v in p], "velocities": [float(v) for v in w], "accelerations": [],
          "effort": [], "time_from_start": _duration(t)}
@@ -142,8 +164,27 @@ def ros2_trajectory(plan, joints: str = "actuators") -> dict:
     return {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "joint_names": names, "points": points}
 
 
-def ros2_text(plan, joints: str = "actuators") -> str:
-    return yaml.safe_dump(ros2_trajectory(plan, joints), sort_keys=False, default_flow_style=None, width=1000)
+def ros2_header(plan, joints: str = "actuators", positions: str = "stroke") -> list[str]:
+    """The comment lines above the message: what the positions are and where their zero is."""
+    lines = [f"anklerehab {__version__} exercise plan {plan['content_sha256'][:12]}: trajectory_msgs/JointTrajectory",
+             f"joints: {joints}; time_from_start from the plan's start, every {plan['control_period_s']:g} s"]
+    if joints == "ankle":
+        lines.append("positions: OpenSim coordinates (rad), velocities rad/s: ankle_angle = -theta_a "
+                     "(dorsiflexion +), subtalar_angle = +theta_s (inversion +)")
+    elif positions == "stroke":
+        lines.append(f"positions: actuator stroke (m) = length - {stroke_zero(plan):.6f} m (the retracted length, "
+                     f"zero of the URDF's prismatic joints: anklerehab robot urdf); velocities m/s")
+    else:
+        lines.append("positions: actuator length (m), U-joint to S-joint centre (thesis (3.3)); velocities m/s")
+    return lines
+
+
+def ros2_text(plan, joints: str = "actuators", joint_names=None, positions: str = "stroke") -> str:
+    """The message as YAML (``ros2 topic pub`` / a parameter file read it), under a ``#`` header
+    stating the joints, units and the zero of the positions."""
+    body = yaml.safe_dump(ros2_trajectory(plan, joints, joint_names, positions), sort_keys=False,
+                          default_flow_style=None, width=1000)
+    return "".join(f"# {line}\n" for line in ros2_header(plan, joints, positions)) + body
 
 
 def csv_text(plan) -> str:
@@ -163,13 +204,16 @@ def csv_text(plan) -> str:
     return out.getvalue()
 
 
-def export_plan(plan: Mapping, fmt: str, path) -> Path:
+def export_plan(plan: Mapping, fmt: str, path, **ros2_options) -> Path:
     """Write ``plan`` in format ``fmt`` (mot, sto, ros2, csv) to ``path`` atomically; ``sto`` also
-    writes the robot's columns to ``robot_sto_path(path)``."""
+    writes the robot's columns to ``robot_sto_path(path)``. ``ros2_options``: ``joints``,
+    ``joint_names``, ``positions`` of :func:`ros2_text` (ros2 only)."""
     makers = {"mot": mot_text, "sto": sto_text, "ros2": ros2_text, "csv": csv_text}
     if fmt not in makers:
         raise AnkleRehabError(f"export: format = {fmt!r}, allowed: {', '.join(FORMATS)}")
-    text = makers[fmt](plan)
+    if ros2_options and fmt != "ros2":
+        raise AnkleRehabError(f"export: {', '.join(sorted(ros2_options))} apply to the ros2 format only, not {fmt!r}")
+    text = makers[fmt](plan, **ros2_options)
     if fmt == "sto":  # the robot's columns beside it (OpenSim refuses columns that are not states)
         write_text_atomic(robot_sto_path(path), robot_sto_text(plan))
     write_text_atomic(path, text)

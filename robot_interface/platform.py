@@ -473,7 +473,7 @@ class Platform:
         # thesis's +-32 deg over the workspace is only possible with the +-35 deg joint centred).
         alpha, beta = [], []
         for i in range(n):
-            v = ca.mtimes(ca.DM(self._ujoint_mount(i)).T, Lhat[:, i])
+            v = ca.mtimes(ca.DM(self.ujoint_mount(i)).T, Lhat[:, i])
             beta.append(ca.asin(v[0]))
             alpha.append(ca.atan2(-v[1], v[2]))
         c_axis = ca.mtimes(R, ca.DM(g.sjoint_c_axis))
@@ -487,7 +487,7 @@ class Platform:
                                          ["theta", "centre"], ["l", "J"])
         self._L_sym = L
 
-    def _ujoint_mount(self, i: int) -> np.ndarray:
+    def ujoint_mount(self, i: int) -> np.ndarray:
         """Mount frame Rz(phi_i) Rx(alpha0_i) of U-joint i; its z axis is the neutral link direction."""
         g = self.geometry
         Rz = rot_z(float(g.ujoint_phi[i]))

@@ -112,9 +112,11 @@ def test_ros2_joint_trajectory(plan, tmp_path):
     last = plan["trajectory"]["time_s"][-1]
     assert pts[-1]["time_from_start"]["sec"] + pts[-1]["time_from_start"]["nanosec"] * 1e-9 == pytest.approx(last, abs=1e-9)
     assert all(len(p["positions"]) == 4 and len(p["velocities"]) == 4 for p in pts)
-    np.testing.assert_allclose(pts[7]["positions"], plan["trajectory"]["actuator_lengths_m"][7])
+    # positions: the stroke from the plan's retracted length (tests/test_ros2.py: the URDF's zero)
+    zero = plan["limits"]["actuator_length_range_m"][0]
+    np.testing.assert_allclose(pts[7]["positions"], np.asarray(plan["trajectory"]["actuator_lengths_m"][7]) - zero)
     ankle = X.ros2_trajectory(plan, joints="ankle")
-    assert ankle["joint_names"] == ["theta_a", "theta_s"]
+    assert ankle["joint_names"] == ["ankle_angle_r", "subtalar_angle_r"]
 
 
 def test_csv(plan, tmp_path):

@@ -113,6 +113,17 @@ def cases() -> list[tuple[list[str], str]]:
           for p in (MISSING, NOT_UTF8, CORRUPT_JSON, EMPTY, LIST_YAML, FOLDER)]
     add((["export", CORRUPT_JSON, "--format", "xls", "--out", "{new}/x.csv"], "--format"))
     c += _file_outputs(["export", CORRUPT_JSON, "--format", "csv"], ".csv")
+    r2 = ["export", CORRUPT_JSON, "--format", "ros2"]
+    x_out = ["--out", "{new}/x.yaml"]
+    for names, want in (("a,a,b,c", "'a' is given twice"), ("1x,b,c,d", "'1x'"), ("a;b;c;d", "'a;b;c;d'"),
+                        ("a,b c,d,e", "'b c'"), ("", "--joint-names")):
+        add((r2 + ["--joint-names", names] + x_out, want))
+    add((r2 + ["--joints", "ankle", "--joint-names", "a,b,c"] + x_out, "expected 2"))
+    add((r2 + ["--joints", "knee"] + x_out, "--joints"))
+    add((r2 + ["--positions", "inches"] + x_out, "--positions"))
+    add((r2 + ["--joints", "ankle", "--positions", "length"] + x_out, "--positions"))
+    add((["export", CORRUPT_JSON, "--format", "csv", "--joints", "ankle", "--out", "{new}/x.csv"], "--joints"))
+    add((["export", CORRUPT_JSON, "--format", "mot", "--joint-names", "a,b", "--out", "{new}/x.mot"], "--joint-names"))
     # sensitivity
     s_out = ["--out", "{new}/sens"]
     for opt, v in (("--spread", "nan"), ("--spread", "2"), ("--spread", "inf"), ("--samples", "0"),
@@ -145,6 +156,15 @@ def cases() -> list[tuple[list[str], str]]:
     add((["robot", "picture", "--out", "{new}/model"], "suffix"))
     c += _file_outputs(["robot", "picture"], ".png")
     add((["robot", "picture", "--side", "up", "--out", "{new}/m.png"], "--side"))
+    u_out = ["--out", "{new}/robot.urdf"]
+    add((["robot", "urdf"], "--out"))
+    c += _file_outputs(["robot", "urdf"], ".urdf")
+    add((["robot", "urdf", "--joint-names", "a,b"] + u_out, "expected 4"))
+    add((["robot", "urdf", "--joint-names", "a,b,c,a"] + u_out, "'a' is given twice"))
+    add((["robot", "urdf", "--joint-names", "a,b,c,d-1"] + u_out, "'d-1'"))
+    add((["robot", "urdf", "--joint-names", "platform_euler_x,b,c,d"] + u_out, "platform_euler_x"))
+    add((["robot", "urdf", "--positions", "mm"] + u_out, "--positions"))
+    c += [(["robot", "urdf", "--platform-file", p] + u_out, p.strip("{}")) for p in (MISSING, NOT_UTF8, CORRUPT_YAML)]
     # execute
     e_ok = ["execute", CORRUPT_JSON, "--sim", "--out", "{new}/ex"]
     add((["execute", CORRUPT_JSON, "--out", "{new}/ex"], "--sim"))

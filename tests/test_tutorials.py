@@ -117,7 +117,9 @@ def test_export_and_execute(tmp_path):
     np.testing.assert_allclose(table[:, subtalar], q[:, 1], atol=1e-12)
     ros2 = yaml.safe_load((out / "plan_ros2.yaml").read_text())
     assert ros2["joint_names"] == plan["actuator_names"] and len(ros2["points"]) == n
-    np.testing.assert_allclose([p["positions"] for p in ros2["points"]], tr["actuator_lengths_m"], atol=1e-12)
+    zero = plan["limits"]["actuator_length_range_m"][0]     # positions: stroke from the retracted length
+    np.testing.assert_allclose([p["positions"] for p in ros2["points"]], np.asarray(tr["actuator_lengths_m"]) - zero,
+                               atol=1e-12)
 
     # the execution: completed without a safety event, and the robot followed the plan
     summary = json.loads((out / "execution" / "summary.json").read_text())

@@ -353,19 +353,52 @@ def register(group) -> None:
     @click.argument("plan_file", type=click.Path(dir_okay=False))
     @click.option("--format", "fmt", type=click.Choice(["mot", "sto", "ros2", "csv"]), required=True)
     @click.option("--out", type=click.Path(dir_okay=False), required=True)
+    @click.option("--joints", type=click.Choice(["actuators", "ankle"]), default=None,
+                  help="ros2: the robot's prismatic joints (default) or the ankle coordinates "
+                       "(ankle_angle_r = -theta_a, subtalar_angle_r = theta_s, rad).")
+    @click.option("--joint-names", default=None,
+                  help="ros2: comma-separated names for the joints, as the controller knows them "
+                       "(4 actuators or 2 ankle coordinates; default the plan's actuator names, as in `robot urdf`).")
+    @click.option("--positions", type=click.Choice(["stroke", "length"]), default=None,
+                  help="ros2 actuators: stroke from the retracted length (default; the URDF's zero) or absolute length (m).")
     @click.option("--json", "as_json", is_flag=True)
-    def export_cmd(plan_file, fmt, out, as_json):
-        """Export a checked exercise plan to OpenSim .mot/.sto, ROS 2 JointTrajectory YAML or CSV."""
+    def export_cmd(plan_file, fmt, out, joints, joint_names, positions, as_json):
+        """Export a checked exercise plan to OpenSim .mot/.sto, ROS 2 JointTrajectory YAML or CSV.
+
+        The ROS 2 file is a trajectory_msgs/JointTrajectory under a comment header that states the
+        joints, units and the zero of the positions (docs/ros2.rst); `anklerehab robot urdf` writes
+        the robot description with the same joint names and limits.
+        """
         from anklecore.io import check_output_file
         from optimize.export import export_plan
         from plans.format import load_plan
+        from plans.ros2 import parse_joint_names
 
+        given = [opt for opt, v in (("--joints", joints), ("--joint-names", joint_names), ("--positions", positions))
+                 if v is not None]
+        if given and fmt != "ros2":
+            raise AnkleRehabError(f"{', '.join(given)}: only for --format ros2, not --format {fmt}")
+        if positions is not None and joints == "ankle":
+            raise AnkleRehabError("--positions: applies to --joints actuators only (the ankle coordinates are angles in rad)")
+        names = None
+        if joint_names is not None:
+            names = parse_joint_names(joint_names, "--joint-names", count=2 if joints == "ankle" else None)
         check_output_file(out, "export file (--out)")
         plan = load_plan(plan_file)
-        export_plan(plan, fmt, out)
+        options = {}
+        if fmt == "ros2":
+            options = {"joints": joints or "actuators", "positions": positions or "stroke"}
+            if names is not None:
+                expected = 2 if options["joints"] == "ankle" else len(plan["actuator_names"])
+                if len(names) != expected:
+                    raise AnkleRehabError(f"--joint-names: {len(names)} names given ({', '.join(names)}), expected "
+                                          f"{expected} ({options['joints']} of {plan_file})")
+                options["joint_names"] = names
+        export_plan(plan, fmt, out, **options)
         if as_json:
             from anklerehab.output import emit_json
-            emit_json({"status": "ok", "format": fmt, "out": str(out), "samples": len(plan["trajectory"]["time_s"])})
+            emit_json({"status": "ok", "format": fmt, "out": str(out), "samples": len(plan["trajectory"]["time_s"]),
+                       **({k: (list(v) if isinstance(v, tuple) else v) for k, v in options.items()})})
         else:
             click.echo(f"wrote {out}")
 

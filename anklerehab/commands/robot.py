@@ -165,6 +165,50 @@ def _plot_maps(platform, settings, centres, passive, limits, out: Path) -> list[
     return written
 
 
+@robot_group.command("urdf")
+@click.option("--out", "out_file", type=click.Path(dir_okay=False), required=True, help="URDF file to write (e.g. robot.urdf).")
+@click.option("--joint-names", default=None,
+              help="Comma-separated names of the prismatic joints, one per actuator (default actuator_1..4, "
+                   "the names of `export --format ros2`).")
+@click.option("--positions", type=click.Choice(["stroke", "length"]), default="stroke", show_default=True,
+              help="What the prismatic joints measure: stroke from the retracted length, or absolute length (m); "
+                   "as `export --format ros2 --positions`.")
+@_geometry_option
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def urdf_command(out_file, joint_names, positions, platform_file, as_json):
+    """A URDF of the platform for ROS 2 (docs/ros2.rst).
+
+    Its prismatic joints carry the exported joint names and the actuators' limits (stroke, top
+    speed, force), so a joint_trajectory_controller configured from it takes
+    `anklerehab export PLAN --format ros2` as it is. The closed chain is written as a tree: each
+    actuator its own U-P chain, the end effector on the spherical joint about the centre of
+    rotation; the S-joint closures are stated in the file.
+    """
+    from anklecore.io import write_text_atomic
+    from plans.ros2 import parse_joint_names
+    from robot_interface.platform import default_platform
+    from robot_interface.urdf import prismatic_limits, prismatic_zero, urdf_text
+
+    names = parse_joint_names(joint_names, "--joint-names") if joint_names is not None else None
+    check_output_file(out_file, "URDF file (--out)")
+    platform = default_platform(platform_file)
+    if names is not None and len(names) != platform.n_links:
+        raise AnkleRehabError(f"--joint-names: {len(names)} names given ({', '.join(names)}), expected "
+                              f"{platform.n_links} (one per actuator of {Path(platform.data.path).name})")
+    text = urdf_text(platform, names, positions)
+    write_text_atomic(out_file, text)
+    lower, upper = prismatic_limits(platform, positions)
+    g = platform.geometry
+    result = {"out": str(out_file), "joint_names": list(names or platform.names), "positions": positions,
+              "zero_length_m": prismatic_zero(platform, positions), "lower_m": lower, "upper_m": upper,
+              "velocity_m_s": g.speed_max, "effort_N": g.force_max, "platform_file": platform.data.path}
+    if as_json:
+        _emit(result)
+        return
+    click.echo(f"wrote {out_file}: prismatic joints {', '.join(result['joint_names'])}, {positions} in "
+               f"[{lower:.4f}, {upper:.4f}] m, {g.speed_max:g} m/s, {g.force_max:g} N")
+
+
 # ------------------------------------------------------------------------------------------------
 # robot simulate: the coupled foot + platform plant (robot_interface.plant) under a joint-space PD on
 # the actuators, holding neutral and then following a slow sinusoid

@@ -45,6 +45,8 @@ for fmt, name in (("sto", "plan.sto"), ("csv", "plan.csv"), ("ros2", "plan_ros2.
 header, columns, table = read_table(out / "plan.sto")
 print(f"plan.sto: {table.shape[0]} rows, columns {columns[:3]} ...")
 ros2 = yaml.safe_load((out / "plan_ros2.yaml").read_text())
+# The ROS 2 positions are the actuators' stroke from their retracted length, the zero of the
+# prismatic joints of `anklerehab robot urdf` (docs/ros2.rst).
 print(f"plan_ros2.yaml: joints {ros2['joint_names']}, {len(ros2['points'])} points")
 
 # 3. Sign the plan: the robot executes only plans signed with its station's key (HMAC). Here a
