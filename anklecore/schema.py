@@ -5,6 +5,7 @@ checked to be finite (NaN, Infinity, 1e400 read as inf, or an integer beyond the
 10**400), which JSON Schema cannot express."""
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -114,28 +115,61 @@ def _describe(err) -> tuple[Path_, str]:
     return path, f"= {show(v)}: {err.message}"
 
 
-def check(data: Any, schema: Mapping, file: str, *,
-          where: Callable[[Path_], tuple[str, str]] | None = None) -> None:
-    """Raise one ``DataFileError`` for the first problem of ``data`` (a document as read from JSON
-    or YAML) against ``schema``: ``"{file}: field '{path}' ..."``. ``where(path)`` may split a
-    path into a prefix and the field's name in the file's own words (e.g. ``("ligament CFL",
-    "params.B")``)."""
-    def fail(path: Path_, text: str) -> DataFileError:
-        if where is not None:
-            prefix, field = where(path)
-            head = f"{file}: {prefix}: " if prefix else f"{file}: "
-        else:
-            head, field = f"{file}: ", slash_path(path)
-        return DataFileError(f"{head}field '{field}' {text}")
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """The first problem of a document against a schema, as plain data for a loader that words its
+    own messages (``check(..., message=...)``): ``path`` to the value at fault, the jsonschema
+    ``keyword`` that failed (``"finite"`` for a number that is not finite), the ``value`` there,
+    the failing (sub)schema and the keyword's argument (``expected``, e.g. the ``required`` list);
+    ``field`` and ``text`` are this module's own wording (``field`` names the missing key of a
+    ``required`` problem)."""
 
+    path: Path_
+    keyword: str
+    value: Any
+    schema: Mapping
+    expected: Any
+    field: Path_
+    text: str
+
+
+def first_problem(data: Any, schema: Mapping, file: str = "<data>") -> Problem | None:
+    """The first non-finite number of ``data``, else jsonschema's best match against ``schema``,
+    else None. A document nested too deeply for the validator is a ``DataFileError``."""
     bad = first_non_finite(data)
     if bad is not None:
-        raise fail(bad[0], f"= {show(bad[1])}: not a finite number (every number must be finite)")
+        return Problem(bad[0], "finite", bad[1], {}, None, bad[0],
+                       f"= {show(bad[1])}: not a finite number (every number must be finite)")
     import jsonschema
 
     try:
         error = jsonschema.exceptions.best_match(_validator(json.dumps(schema, sort_keys=True)).iter_errors(data))
     except RecursionError:
         raise DataFileError(f"{file}: nested too deeply") from None
-    if error is not None:
-        raise fail(*_describe(error))
+    if error is None:
+        return None
+    field, text = _describe(error)
+    return Problem(tuple(error.absolute_path), str(error.validator), error.instance, error.schema,
+                   error.validator_value, field, text)
+
+
+def check(data: Any, schema: Mapping, file: str, *,
+          where: Callable[[Path_], tuple[str, str]] | None = None,
+          message: Callable[[Problem], str | None] | None = None) -> None:
+    """Raise one ``DataFileError`` for the first problem of ``data`` (a document as read from JSON
+    or YAML) against ``schema``: ``"{file}: field '{path}' ..."``. ``where(path)`` may split a
+    path into a prefix and the field's name in the file's own words (e.g. ``("ligament CFL",
+    "params.B")``). ``message(problem)`` may word the whole message itself (a loader whose messages
+    predate the schema, with its hints); None falls back to the default wording."""
+    problem = first_problem(data, schema, file)
+    if problem is None:
+        return
+    text = message(problem) if message is not None else None
+    if text is not None:
+        raise DataFileError(text)
+    if where is not None:
+        prefix, field = where(problem.field)
+        head = f"{file}: {prefix}: " if prefix else f"{file}: "
+    else:
+        head, field = f"{file}: ", slash_path(problem.field)
+    raise DataFileError(f"{head}field '{field}' {problem.text}")

@@ -24,6 +24,7 @@ A value is a number (or a list for vector entries) or ``{value: ..., source: "..
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +34,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from anklecore.errors import DataFileError, ModelRangeError
+from anklecore.schema import show
 from anklecore.io import read_yaml
 from geometry.attachments import OPTIONAL_PARAMS, PARAM_RULES
 
@@ -246,94 +248,188 @@ class ModelOverrides:
         return DataFileError(f"model file {self.path}: {name} = {value!r}: {message}")
 
 
-def _number(path, key, raw, spec: FieldSpec):
-    def bad(msg):
-        return DataFileError(f"model file {path}: {key} = {raw!r}: {msg}")
-
-    def one(x):
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise bad(f"expected a number in {spec.unit}, allowed {spec.allowed()}")
-        x = float(x) if abs(x) <= 1e308 else (math.inf if x > 0 else -math.inf)  # 10**400: not finite
-        if not spec.admits(x):
-            raise bad(f"outside the allowed range {spec.allowed()} {spec.unit}" if math.isfinite(x)
-                      else f"not a finite number; allowed {spec.allowed()} {spec.unit}")
-        return x
-
+# --- model files: a JSON schema generated from FIELDS, messages in the model file's words ---------
+def _number_schema(spec: FieldSpec) -> dict:
+    num = {"type": "number", ("minimum" if spec.low_inclusive else "exclusiveMinimum"): spec.low,
+           "maximum": spec.high, "unit": spec.unit}
     if spec.size == 1:
-        return one(raw)
-    if not isinstance(raw, (list, tuple)) or len(raw) != spec.size:
-        raise bad(f"expected a list of {spec.size} numbers in {spec.unit}, each in {spec.allowed()}")
-    return tuple(one(x) for x in raw)
+        return num
+    return {"type": "array", "items": num, "minItems": spec.size, "maxItems": spec.size}
 
 
-def _value_and_source(path, key, raw, spec: FieldSpec):
-    """A bare value, or ``{value, source, unit}`` as ``model info --json`` prints it (unit must match)."""
+def value_schema(spec: FieldSpec) -> dict:
+    """One settable value: bare, or ``{value, source, unit}`` as ``model info --json`` prints it."""
+    units = [spec.unit] + ([int(spec.unit)] if spec.unit.isdigit() else [])   # YAML reads `unit: 1` as 1
+    entry = {"type": "object", "required": ["value"], "additionalProperties": False,
+             "properties": {"value": _number_schema(spec), "source": {"type": ["string", "null"]},
+                            "unit": {"enum": units}}}
+    return {"if": {"type": "object"}, "then": entry, "else": _number_schema(spec)}
+
+
+def _nested_heads() -> dict[str, dict[str, FieldSpec]]:
+    heads: dict[str, dict[str, FieldSpec]] = {}
+    for name, spec in FIELDS["model"].items():
+        if "." in name:
+            head, sub = name.split(".", 1)
+            heads.setdefault(head, {})[sub] = spec
+    return heads
+
+
+def _top_keys() -> list[str]:
+    return sorted(set(GROUPS) | {n for n in FIELDS["model"] if "." not in n} | set(_nested_heads()) | {"description"})
+
+
+@functools.lru_cache(maxsize=8)
+def _model_file_schema(elements: tuple[tuple[str, tuple[str, ...]], ...]) -> dict:
+    known = dict(elements)
+    props: dict[str, Any] = {"description": {}}
+    for group in GROUPS:
+        element = {"type": "object", "additionalProperties": False,
+                   "properties": {f: value_schema(spec) for f, spec in FIELDS[group].items()}}
+        props[group] = {"type": "object", "additionalProperties": False,
+                        "properties": {name: element for name in known.get(group, ())}}
+    for name, spec in FIELDS["model"].items():
+        props[name] = value_schema(spec)
+    for head, subs in _nested_heads().items():
+        props[head] = {"type": "object", "additionalProperties": False,
+                       "properties": {sub: value_schema(spec) for sub, spec in subs.items()}}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "anklerehab model file",
+            "type": "object", "additionalProperties": False, "properties": props}
+
+
+def model_file_schema(elements: Mapping[str, Sequence[str]]) -> dict:
+    """The JSON schema of a model file for a model with these element names (per group), generated
+    from FIELDS: the one definition of every settable name, unit and range."""
+    return _model_file_schema(tuple((g, tuple(elements.get(g, ()))) for g in GROUPS))
+
+
+def _at(data, path):
+    for k in path:
+        data = data[k]
+    return data
+
+
+def _unknown(path: Sequence, elements: Mapping[str, Sequence[str]]) -> str | None:
+    """The message for the first key along ``path`` that a model file cannot have, or None."""
+    model_fields, heads = FIELDS["model"], _nested_heads()
+    if not path:
+        return None
+    key = str(path[0])
+    if key in GROUPS:
+        if len(path) > 1 and str(path[1]) not in elements[key]:
+            name = str(path[1])
+            return (f"{key}.{name}: unknown {key[:-1]}{closest(name, elements[key])}; "
+                    f"known: {', '.join(elements[key])}")
+        if len(path) > 2 and str(path[2]) not in FIELDS[key]:
+            fname, fields = str(path[2]), FIELDS[key]
+            return (f"{element_key(key, str(path[1]), fname)}: unknown field{closest(fname, fields)}; "
+                    f"allowed: {', '.join(fields)}")
+        return None
+    if key in model_fields or key == "description":
+        return None
+    if key in heads:
+        if len(path) > 1 and str(path[1]) not in heads[key]:
+            full = f"{key}.{path[1]}"
+            return f"{full}: unknown key{closest(full, model_fields)}; allowed: {', '.join(model_fields)}"
+        return None
+    top = _top_keys()
+    return (f"{key}: not a value a model file can set{closest(key, top)}; allowed: {', '.join(top)} "
+            "(the keys of 'anklerehab model info --json')")
+
+
+def _field_at(path: Sequence) -> tuple[str, FieldSpec, tuple] | None:
+    """(dotted name, spec, the rest of the path inside the value) of a path into a settable value."""
+    key = str(path[0]) if path else ""
+    if key in GROUPS and len(path) >= 3:
+        return element_key(key, str(path[1]), str(path[2])), FIELDS[key][str(path[2])], tuple(path[3:])
+    if key in FIELDS["model"]:
+        return key, FIELDS["model"][key], tuple(path[1:])
+    heads = _nested_heads()
+    if key in heads and len(path) >= 2:
+        return f"{key}.{path[1]}", heads[key][str(path[1])], tuple(path[2:])
+    return None
+
+
+def _model_file_message(file: str, data, elements: Mapping[str, Sequence[str]], problem) -> str:
+    """A schema problem of a model file in the words of its messages (file, dotted name, value,
+    unit and allowed range; a "did you mean" hint for an unknown name)."""
+    head = f"model file {file}: "
+    p = problem.path
+    if problem.keyword == "additionalProperties" and isinstance(problem.value, Mapping):
+        allowed = set(problem.schema.get("properties", {}))
+        extra = next(k for k in problem.value if k not in allowed)
+        found = _unknown(p + (extra,), elements)
+        if found is not None:
+            return head + found
+    else:
+        found = _unknown(p, elements)
+        if found is not None:
+            return head + found
+    located = _field_at(p)
+    if located is None:   # a group, element or nested mapping of the wrong type
+        raw = _at(data, p)
+        if not p:
+            return head + f"expected a mapping of model values (e.g. 'knee_deg: 30'), got {type(raw).__name__}"
+        key = str(p[0])
+        if key in GROUPS and len(p) == 1:
+            return head + f"{key} = {show(raw)}: expected a mapping NAME: {{field: value}}"
+        if key in GROUPS:
+            return head + (f"{key}.{p[1]} = {show(raw)}: expected a mapping field: value, "
+                           f"fields: {', '.join(FIELDS[key])}")
+        return head + f"{key} = {show(raw)}: expected a mapping, keys: {', '.join(_nested_heads()[key])}"
+    full, spec, rest = located
+    raw = _at(data, p[:len(p) - len(rest)])
     if isinstance(raw, Mapping):
-        extra = set(raw) - {"value", "source", "unit"}
-        if "value" not in raw or extra:
-            raise DataFileError(f"model file {path}: {key} = {dict(raw)!r}: expected a number or "
-                                "{value: ..., source: '...'}")
-        if "unit" in raw and str(raw["unit"]) != spec.unit:
-            raise DataFileError(f"model file {path}: {key}.unit = {raw['unit']!r}: the value is in {spec.unit!r}")
-        return raw["value"], str(raw.get("source") or f"model file {path}")
-    return raw, f"model file {path}"
+        if not rest:   # a {value, ...} mapping with a key missing or too many
+            return head + f"{full} = {show(dict(raw))}: expected a number or {{value: ..., source: '...'}}"
+        if rest[0] == "unit":
+            return head + f"{full}.unit = {show(raw['unit'])}: the value is in {spec.unit!r}"
+        if rest[0] == "source":
+            return head + f"{full}.source = {show(raw['source'])}: expected a text saying where the value comes from"
+        raw, rest = raw["value"], rest[1:]
+    number = f"in {spec.unit}, allowed {spec.allowed()}"
+    if spec.size > 1 and not rest:
+        return head + f"{full} = {show(raw)}: expected a list of {spec.size} numbers in {spec.unit}, each in {spec.allowed()}"
+    bad = _at(raw, rest)
+    if problem.keyword == "type":
+        return head + f"{full} = {show(raw)}: expected a number {number}"
+    if problem.keyword == "finite" or (isinstance(bad, (int, float)) and not math.isfinite(bad)):
+        return head + f"{full} = {show(raw)}: not a finite number; allowed {spec.allowed()} {spec.unit}"
+    return head + f"{full} = {show(raw)}: outside the allowed range {spec.allowed()} {spec.unit}"
 
 
 def parse_model_file(data, path: str, elements: Mapping[str, Sequence[str]]) -> ModelOverrides:
-    """Check model-file data (a mapping as read from YAML) against the settable names; ``elements``
-    gives the known element names per group ("ligaments", "muscles")."""
+    """Check model-file data (a mapping as read from YAML) against the settable names (the schema
+    :func:`model_file_schema`, through anklecore.schema); ``elements`` gives the known element
+    names per group ("ligaments", "muscles")."""
+    from anklecore import schema
+
     if data is None:
         data = {}
-    if not isinstance(data, Mapping):
-        raise DataFileError(f"model file {path}: expected a mapping of model values (e.g. 'knee_deg: 30'), "
-                            f"got {type(data).__name__}")
-    model_fields = FIELDS["model"]
-    nested_heads = {n.split(".")[0] for n in model_fields if "." in n}
-    top = sorted(set(GROUPS) | {n for n in model_fields if "." not in n} | nested_heads | {"description"})
+    schema.check(data, model_file_schema(elements), str(path),
+                 message=lambda problem: _model_file_message(str(path), data, elements, problem))
     items = []
 
-    def add(key, raw, spec):
-        value, source = _value_and_source(path, key, raw, spec)
-        items.append((key, _number(path, key, value, spec), source))
+    def add(key, raw):
+        source = f"model file {path}"
+        if isinstance(raw, Mapping):
+            raw, source = raw["value"], str(raw.get("source") or source)
+        value = tuple(float(x) for x in raw) if isinstance(raw, (list, tuple)) else float(raw)
+        items.append((key, value, source))
 
+    heads = _nested_heads()
     for key, raw in data.items():
-        key = str(key)
         if key == "description":
             continue
         if key in GROUPS:
-            if not isinstance(raw, Mapping):
-                raise DataFileError(f"model file {path}: {key} = {raw!r}: expected a mapping NAME: {{field: value}}")
-            fields = FIELDS[key]
             for name, values in raw.items():
-                name = str(name)
-                if name not in elements[key]:
-                    raise DataFileError(f"model file {path}: {key}.{name}: unknown {key[:-1]}"
-                                        f"{closest(name, elements[key])}; known: {', '.join(elements[key])}")
-                if not isinstance(values, Mapping):
-                    raise DataFileError(f"model file {path}: {key}.{name} = {values!r}: expected a mapping "
-                                        f"field: value, fields: {', '.join(fields)}")
                 for fname, fraw in values.items():
-                    full = element_key(key, name, str(fname))
-                    if fname not in fields:
-                        raise DataFileError(f"model file {path}: {full}: unknown field{closest(str(fname), fields)}; "
-                                            f"allowed: {', '.join(fields)}")
-                    add(full, fraw, fields[fname])
-        elif key in model_fields:
-            add(key, raw, model_fields[key])
-        elif key in nested_heads:
-            if not isinstance(raw, Mapping):
-                raise DataFileError(f"model file {path}: {key} = {raw!r}: expected a mapping, keys: "
-                                    + ", ".join(n.split(".", 1)[1] for n in model_fields if n.startswith(key + ".")))
+                    add(element_key(key, name, fname), fraw)
+        elif key in heads:
             for sub, sraw in raw.items():
-                full = f"{key}.{sub}"
-                if full not in model_fields:
-                    raise DataFileError(f"model file {path}: {full}: unknown key"
-                                        f"{closest(full, model_fields)}; allowed: {', '.join(model_fields)}")
-                add(full, sraw, model_fields[full])
+                add(f"{key}.{sub}", sraw)
         else:
-            raise DataFileError(f"model file {path}: {key}: not a value a model file can set"
-                                f"{closest(key, top)}; allowed: {', '.join(top)} "
-                                "(the keys of 'anklerehab model info --json')")
+            add(key, raw)
     return ModelOverrides(tuple(items), str(path))
 
 
