@@ -164,7 +164,10 @@ def check(data: Any, schema: Mapping, file: str, *,
     problem = first_problem(data, schema, file)
     if problem is None:
         return
-    text = message(problem) if message is not None else None
+    try:
+        text = message(problem) if message is not None else None
+    except (LookupError, TypeError, ValueError, StopIteration):   # its wording is a nicety; ours always works
+        text = None
     if text is not None:
         raise DataFileError(text)
     if where is not None:

@@ -365,6 +365,8 @@ def _model_file_message(file: str, data, elements: Mapping[str, Sequence[str]], 
         found = _unknown(p, elements)
         if found is not None:
             return head + found
+    if p and str(p[0]) == "description":
+        return head + f"description {problem.text}"
     located = _field_at(p)
     if located is None:   # a group, element or nested mapping of the wrong type
         raw = _at(data, p)
@@ -380,7 +382,7 @@ def _model_file_message(file: str, data, elements: Mapping[str, Sequence[str]], 
     full, spec, rest = located
     raw = _at(data, p[:len(p) - len(rest)])
     if isinstance(raw, Mapping):
-        if not rest:   # a {value, ...} mapping with a key missing or too many
+        if not rest or rest[0] not in ("value", "unit", "source"):   # a {value, ...} mapping with a key missing or too many
             return head + f"{full} = {show(dict(raw))}: expected a number or {{value: ..., source: '...'}}"
         if rest[0] == "unit":
             return head + f"{full}.unit = {show(raw['unit'])}: the value is in {spec.unit!r}"

@@ -28,7 +28,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -36,6 +36,7 @@ import numpy as np
 from anklecore import compiled as _compiled
 from anklecore.errors import DataFileError, ModelRangeError, SolverError
 from anklecore.resources import data_path
+from anklecore.schema import show, slash_path
 from biomech.kinematics import rot_x, rot_z, rotation_xyz
 from robot_interface.actuators import ActuatorData, default_actuator_data
 
@@ -244,158 +245,309 @@ class PlatformData:
 _ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
 
 
-def _entry(section: Mapping, key: str, where: str, *, shape=None, angle=False, required=True,
-           low=None, high=None, integer=False):
-    """Read ``section[key]`` = {value, unit, source}; return (value in SI/radians, source)."""
-    if key not in section:
-        if required:
-            raise DataFileError(f"{where}.{key}: missing")
-        return None, None
-    node = section[key]
-    if not isinstance(node, Mapping) or "value" not in node:
-        raise DataFileError(f"{where}.{key}: expected a mapping with 'value', 'unit' and 'source', got {node!r}")
-    source = node.get("source")
-    if not isinstance(source, str) or not source.strip():
-        raise DataFileError(f"{where}.{key}: every value needs a non-empty 'source' (thesis table, reconstruction or assumed)")
+@dataclass(frozen=True)
+class Entry:
+    """One value of a platform data file, ``{value, unit, source}``: its shape (``()`` a number,
+    ``(3,)`` / ``(3, 3)`` fixed lists, ``"points"`` an n x 3 list with n >= 3), inclusive bounds in
+    SI units or radians, whether it is an angle (unit ``deg`` or ``rad``), an integer, a flag
+    (true/false) or a text, and whether the file must have it. PLATFORM_ENTRIES is the table of
+    them; the file's JSON schema is generated from it (:func:`platform_file_schema`)."""
+
+    shape: tuple[int, ...] | str = ()
+    low: float | None = None
+    high: float | None = None
+    angle: bool = False
+    integer: bool = False
+    flag: bool = False
+    text: bool = False
+    required: bool = True
+
+
+_ANGLE_EPS = 1e-12   # 180 deg (pi) and 90 deg must pass after the deg -> rad conversion
+_POSITIVE = Entry(low=1e-6)
+POLAR_KEYS = ("n_links", "r1", "a1", "a2", "a3", "platform_plane_z", "theta0", "theta1", "theta2", "theta3")
+POINTS_KEYS = ("base_points_m", "platform_points_m")
+LAYOUTS = ("polar", "points")
+PLATFORM_ENTRIES: Mapping[str, Mapping[str, Entry]] = MappingProxyType({
+    "geometry": MappingProxyType({
+        "centre_m": Entry((3,)),
+        "n_links": Entry(integer=True, low=3, high=4, required=False),
+        **{k: dataclasses.replace(_POSITIVE, required=False) for k in ("r1", "a1", "a2", "a3", "platform_plane_z")},
+        **{k: Entry(angle=True, low=-2 * math.pi, high=2 * math.pi, required=False)
+           for k in ("theta0", "theta1", "theta2", "theta3")},
+        "delta": Entry(required=False),   # its meaning is lost with Fig 3.2 (data/platform.yaml)
+        "base_points_m": Entry("points", required=False),
+        "platform_points_m": Entry("points", required=False),
+    }),
+    "limits": MappingProxyType({
+        "stroke": Entry(low=1e-9), "force_max": Entry(low=1e-9), "speed_max": Entry(low=1e-9),
+        "length_min": _POSITIVE, "length_max": _POSITIVE,
+        "ujoint_max": Entry(angle=True, low=0.0, high=math.pi / 2 + _ANGLE_EPS),
+        "sjoint_ac_min": Entry(angle=True, low=0.0, high=math.pi + _ANGLE_EPS),
+        "sjoint_ac_max": Entry(angle=True, low=0.0, high=math.pi + _ANGLE_EPS),
+        "euler_y_max": Entry(angle=True, low=0.0, high=math.pi / 2 + _ANGLE_EPS),
+        "sjoint_c_axis": Entry((3,)),
+        "condition_max": Entry(low=1.0),
+    }),
+    "analysis": MappingProxyType({
+        "centre_variation_half_width": Entry(low=0.0, high=0.1),
+        "centre_variation_points": Entry(integer=True, low=1, high=9),
+        "grid_step_xy": Entry(angle=True, low=1e-4, high=0.2),
+        "grid_step_z": Entry(angle=True, low=1e-4, high=0.2),
+        "grid_extent": Entry((3,), angle=True, low=0.01, high=math.pi),
+        "passive_joint_limits": Entry(flag=True),
+        "ujoint_phi_rule": Entry(text=True, required=False),
+    }),
+    "dynamics": MappingProxyType({
+        "gravity": Entry((3,)), "ee_mass": Entry(low=0.0), "ee_com_from_centre": Entry((3,)),
+        "ee_inertia_com": Entry((3, 3)), "link_distal_mass": Entry(low=0.0), "link_distal_com_offset": Entry(low=0.0),
+    }),
+})
+OPTIONAL_SECTIONS = ("dynamics",)
+_TOP_KEYS = ("schema", "version", "description", *PLATFORM_ENTRIES)
+
+
+def _value_schema(e: Entry, scale: float = 1.0) -> dict:
+    """The schema of an entry's ``value``; ``scale``: SI (rad) per file unit, for an angle's bounds."""
+    if e.flag:
+        return {"type": "boolean"}
+    if e.text:
+        return {"type": "string"}
+    num: dict[str, Any] = {"type": "integer" if e.integer else "number"}
+    if e.low is not None:
+        num["minimum"] = e.low / scale
+    if e.high is not None:
+        num["maximum"] = e.high / scale
+    if e.shape == "points":
+        return {"type": "array", "minItems": 3, "items": {"type": "array", "items": num, "minItems": 3, "maxItems": 3}}
+    for n in reversed(e.shape):
+        num = {"type": "array", "items": num, "minItems": n, "maxItems": n}
+    return num
+
+
+def _entry_schema(e: Entry) -> dict:
+    out: dict[str, Any] = {"type": "object", "required": ["value", "source"],
+                           "properties": {"source": {"type": "string", "pattern": r"\S"}}}
+    if e.angle:
+        out["required"].append("unit")
+        out["properties"]["unit"] = {"enum": list(_ANGLE_UNITS)}
+        out["allOf"] = [{"if": {"properties": {"unit": {"const": u}}},
+                         "then": {"properties": {"value": _value_schema(e, scale)}}} for u, scale in _ANGLE_UNITS.items()]
+    else:
+        out["properties"]["value"] = _value_schema(e)
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def platform_file_schema() -> dict:
+    """The JSON schema of a platform data file, generated from PLATFORM_ENTRIES."""
+    sections = {}
+    for name, entries in PLATFORM_ENTRIES.items():
+        sections[name] = {"type": "object", "additionalProperties": False,
+                          "required": [k for k, e in entries.items() if e.required],
+                          "properties": {k: _entry_schema(e) for k, e in entries.items()}}
+    geo = sections["geometry"]
+    geo["properties"]["layout"] = {"enum": list(LAYOUTS)}
+    geo["required"].insert(0, "layout")
+    geo["allOf"] = [{"if": {"required": ["layout"], "properties": {"layout": {"const": layout}}},
+                     "then": {"required": list(keys)}}
+                    for layout, keys in (("polar", POLAR_KEYS), ("points", POINTS_KEYS))]
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "anklerehab platform data file",
+            "type": "object", "additionalProperties": False,
+            "required": ["schema", "version", *(k for k in PLATFORM_ENTRIES if k not in OPTIONAL_SECTIONS)],
+            "properties": {"schema": {"const": SCHEMA}, "version": {"enum": list(SUPPORTED_VERSIONS)},
+                           "description": {"type": "string"}, **sections}}
+
+
+def _numbers_from_text(doc):
+    """A copy of the document with numeric text in entry values read as numbers: PyYAML (YAML 1.1)
+    reads ``1.0e6`` as a string."""
+    def num(v):
+        if isinstance(v, str):
+            try:
+                return float(v)
+            except ValueError:
+                return v
+        return [num(x) for x in v] if isinstance(v, list) else v
+
+    if not isinstance(doc, Mapping):
+        return doc
+    out = dict(doc)
+    for name, entries in PLATFORM_ENTRIES.items():
+        sec = doc.get(name)
+        if not isinstance(sec, Mapping):
+            continue
+        out[name] = {k: ({**node, "value": num(node["value"])}
+                         if isinstance(node, Mapping) and "value" in node and not entries.get(k, Entry()).text else node)
+                     for k, node in sec.items()}
+    return out
+
+
+def _at(doc, path):
+    for k in path:
+        doc = doc[k]
+    return doc
+
+
+def _platform_message(doc, problem) -> str:
+    """A schema problem of a platform file in the words of its messages (section.key, value, range)."""
+    p = problem.path
+    if problem.keyword == "additionalProperties" and isinstance(problem.value, Mapping):
+        extra = str(next(k for k in problem.value if k not in problem.schema.get("properties", {})))
+        if not p and extra == "actuators":
+            return (f"actuators: the actuator parameters (Table C.1) are read from {ACTUATORS_FILE_NAME} only; "
+                    "remove this section")
+        if not p:
+            return f"{extra}: unknown section{_closest(extra, _TOP_KEYS)}; allowed: {', '.join(_TOP_KEYS)}"
+        entries = [*PLATFORM_ENTRIES[str(p[0])], *(["layout"] if p[0] == "geometry" else [])]
+        return f"{p[0]}.{extra}: unknown entry{_closest(extra, entries)}; allowed: {', '.join(entries)}"
+    if problem.keyword == "finite" and (not p or str(p[0]) not in PLATFORM_ENTRIES or len(p) < 2
+                                        or str(p[1]) not in PLATFORM_ENTRIES[str(p[0])]):
+        return f"field '{slash_path(p)}' {problem.text}"
+    if problem.keyword == "required" and len(p) < 2:
+        missing = next(k for k in problem.expected if not (isinstance(problem.value, Mapping) and k in problem.value))
+        if p == ("geometry",) and missing == "layout":
+            return f"geometry.layout = None: allowed {' or '.join(map(repr, LAYOUTS))}"
+        if p:
+            return f"{p[0]}.{missing}: missing"
+        if missing not in ("schema", "version"):
+            return f"section '{missing}' is missing or not a mapping"
+        p = (missing,)
+    if p and p[0] == "schema":
+        return f"schema must be {SCHEMA!r}, got {doc.get('schema')!r}"
+    if p and p[0] == "version":
+        return f"version {doc.get('version')!r} is not supported (supported: {list(SUPPORTED_VERSIONS)})"
+    if len(p) == 1:
+        return f"section '{p[0]}' is missing or not a mapping"
+    section, key = str(p[0]), str(p[1])
+    where = f"{section}.{key}"
+    if section == "geometry" and key == "layout":
+        return f"geometry.layout = {show(doc['geometry'].get('layout'))}: allowed {' or '.join(map(repr, LAYOUTS))}"
+    entry, node, rest = PLATFORM_ENTRIES[section][key], _at(doc, p[:2]), p[2:]
+    if not isinstance(node, Mapping) or not rest and (problem.keyword == "type" or "value" not in node):
+        return f"{where}: expected a mapping with 'value', 'unit' and 'source', got {show(node)}"
+    if not rest and "source" not in node or rest and rest[0] == "source":
+        return f"{where}: every value needs a non-empty 'source' (thesis table, reconstruction or assumed)"
+    if not rest and "unit" not in node or rest and rest[0] == "unit":
+        return f"{where}: angle unit must be 'deg' or 'rad', got {show(node.get('unit'))}"
     value = node["value"]
-    if isinstance(value, bool):
-        if shape is None and not integer:  # a flag (e.g. analysis.passive_joint_limits)
-            return value, source
-        raise DataFileError(f"{where}.{key}: value {value!r} is not numeric")
-    if isinstance(value, str):
-        try:  # PyYAML (YAML 1.1) reads "1.0e6" as a string
-            value = float(value)
-        except ValueError:
-            raise DataFileError(f"{where}.{key}: value {value!r} is not numeric") from None
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError, OverflowError):  # OverflowError: an integer beyond the float range
-        raise DataFileError(f"{where}.{key}: value {value!r} is not numeric") from None
-    if shape is not None and arr.shape != shape:
-        raise DataFileError(f"{where}.{key}: expected shape {shape}, got {arr.shape} ({value!r})")
-    if not np.all(np.isfinite(arr)):
-        raise DataFileError(f"{where}.{key}: value {value!r} must be finite")
-    if angle:
-        unit = node.get("unit")
-        if not isinstance(unit, str) or unit not in _ANGLE_UNITS:
-            raise DataFileError(f"{where}.{key}: angle unit must be 'deg' or 'rad', got {unit!r}")
-        arr = arr * _ANGLE_UNITS[unit]
-    if low is not None and np.any(arr < low) or high is not None and np.any(arr > high):
-        raise DataFileError(f"{where}.{key} = {value!r} is outside the allowed range [{low}, {high}]")
-    if integer:
-        if arr.shape != () or arr != round(float(arr)):
-            raise DataFileError(f"{where}.{key}: expected an integer, got {value!r}")
-        return int(arr), source
-    return (float(arr) if arr.shape == () else arr), source
+    if entry.flag:
+        return f"{where}: expected true or false, got {show(value)}"
+    if entry.text:
+        return f"{where}: expected a text, got {show(value)}"
+    if problem.keyword == "finite":
+        return f"{where}: value {show(value)} must be finite"
+    if problem.keyword in ("type", "minItems", "maxItems"):
+        bad = _at(value, rest[1:])
+        if isinstance(bad, list) or len(rest) > 1 and problem.keyword != "type" or entry.shape and not isinstance(value, list):
+            shape = "an n x 3 list with n >= 3" if entry.shape == "points" else f"shape {entry.shape}"
+            return f"{where}: expected {shape}, got {show(value)}"
+        if entry.integer and isinstance(bad, (int, float)) and not isinstance(bad, bool):
+            return f"{where}: expected an integer, got {show(value)}"
+        return f"{where}: value {show(value)} is not numeric"
+    unit, scale = (node.get("unit"), _ANGLE_UNITS.get(node.get("unit"), 1.0)) if entry.angle else ("", 1.0)
+    lo = "-inf" if entry.low is None else f"{entry.low / scale:g}"
+    hi = "inf" if entry.high is None else f"{entry.high / scale:g}"
+    return f"{where} = {show(value)} is outside the allowed range [{lo}, {hi}]{' ' + unit if unit else ''}"
+
+
+def _closest(name: str, known) -> str:
+    import difflib
+
+    match = difflib.get_close_matches(name, list(known), n=1, cutoff=0.5)
+    return f" (did you mean {match[0]!r}?)" if match else ""
 
 
 def load_platform(path: str | os.PathLike | None = None) -> PlatformData:
-    """Read and validate a platform data file (default: data/platform.yaml).
+    """Read and validate a platform data file (default: data/platform.yaml): its JSON schema
+    (generated from PLATFORM_ENTRIES, through anklecore.schema), then what a schema cannot say
+    (the neutral pose reachable, the length range within the stroke, the inertia positive).
 
     Raises ``DataFileError`` naming the file, the field, the value and the allowed range.
     """
+    from anklecore import schema
     from anklecore.io import read_yaml
 
     p = Path(path) if path is not None else DEFAULT_PLATFORM_FILE
     doc = read_yaml(p, "platform data file")
     if not isinstance(doc, Mapping):
         raise DataFileError(f"{p}: expected a YAML mapping at the top level")
-    if doc.get("schema") != SCHEMA:
-        raise DataFileError(f"{p}: schema must be {SCHEMA!r}, got {doc.get('schema')!r}")
-    if doc.get("version") not in SUPPORTED_VERSIONS:
-        raise DataFileError(f"{p}: version {doc.get('version')!r} is not supported (supported: {list(SUPPORTED_VERSIONS)})")
+    doc = _numbers_from_text(doc)
     try:
+        schema.check(doc, platform_file_schema(), str(p), message=lambda problem: f"{p}: {_platform_message(doc, problem)}")
         return _parse(doc, p)
     except DataFileError as exc:
         msg = str(exc)
         raise DataFileError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
 
 
-def _section(doc: Mapping, name: str, required: bool = True) -> Mapping | None:
-    sec = doc.get(name)
-    if sec is None and not required:
-        return None
-    if not isinstance(sec, Mapping):
-        raise DataFileError(f"section '{name}' is missing or not a mapping")
-    return sec
+def _value(section: Mapping, key: str, entry: Entry):
+    """(value in SI units / radians, source) of a checked entry; (None, None) if it is absent."""
+    node = section.get(key)
+    if node is None:
+        return None, None
+    value, source = node["value"], node["source"]
+    if entry.flag or entry.text:
+        return value, source
+    if entry.integer:
+        return int(value), source
+    arr = np.asarray(value, dtype=float) * (_ANGLE_UNITS[node["unit"]] if entry.angle else 1.0)
+    return (float(arr) if arr.ndim == 0 else arr), source
+
+
+def _section_values(doc: Mapping, name: str, sources: dict | None = None) -> dict:
+    entries = PLATFORM_ENTRIES[name]
+    out = {}
+    for key, entry in entries.items():
+        value, src = _value(doc.get(name) or {}, key, entry)
+        if value is not None:
+            out[key] = value
+            if sources is not None:
+                sources[key] = src
+    return out
 
 
 def _parse(doc: Mapping, p: Path) -> PlatformData:
     sources: dict[str, str] = {}
-    geo = _section(doc, "geometry")
-    layout = geo.get("layout")
-    centre, sources["centre"] = _entry(geo, "centre_m", "geometry", shape=(3,))
+    geo_src: dict[str, str] = {}
+    geo = _section_values(doc, "geometry", geo_src)
+    layout = doc["geometry"]["layout"]
+    centre, sources["centre"] = geo["centre_m"], geo_src["centre_m"]
     if layout == "polar":
-        n, sources["n_links"] = _entry(geo, "n_links", "geometry", integer=True, low=3, high=4)
-        vals = {}
-        for key in ("r1", "a1", "a2", "a3", "platform_plane_z"):
-            vals[key], sources[key] = _entry(geo, key, "geometry", low=1e-6, shape=())
-        for key in ("theta0", "theta1", "theta2", "theta3"):
-            vals[key], sources[key] = _entry(geo, key, "geometry", angle=True, low=-2 * math.pi, high=2 * math.pi, shape=())
-        _, src = _entry(geo, "delta", "geometry", required=False)
-        if src:
-            sources["delta"] = src
-        B, P = points_from_polar(n_links=n, **vals)
+        vals = {k: geo[k] for k in POLAR_KEYS if k != "n_links"}
+        sources.update({k: geo_src[k] for k in POLAR_KEYS})
+        if "delta" in geo_src:
+            sources["delta"] = geo_src["delta"]
+        B, P = points_from_polar(n_links=geo["n_links"], **vals)
         sources["base_points"] = sources["platform_points"] = "reconstruction, spec ch3 §3.1 from " + sources["r1"]
-    elif layout == "points":
-        B, sources["base_points"] = _entry(geo, "base_points_m", "geometry")
-        P, sources["platform_points"] = _entry(geo, "platform_points_m", "geometry")
-        B, P = np.atleast_2d(B), np.atleast_2d(P)
-        if B.ndim != 2 or B.shape[1] != 3 or B.shape[0] < 3:
-            raise DataFileError(f"geometry.base_points_m: expected an n x 3 list with n >= 3, got shape {B.shape}")
+    else:
+        B, P = np.asarray(geo["base_points_m"]), np.asarray(geo["platform_points_m"])
+        sources["base_points"], sources["platform_points"] = geo_src["base_points_m"], geo_src["platform_points_m"]
         if P.shape != B.shape:
             raise DataFileError(f"geometry.platform_points_m: expected shape {B.shape} like base_points_m, got {P.shape}")
-    else:
-        raise DataFileError(f"geometry.layout = {layout!r}: allowed 'polar' or 'points'")
     n = B.shape[0]
 
-    lim = _section(doc, "limits")
-    kw = {}
-    for key in ("stroke", "force_max", "speed_max"):
-        kw[key], sources[key] = _entry(lim, key, "limits", low=1e-9, shape=())
-    lmin, sources["length_min"] = _entry(lim, "length_min", "limits", low=1e-6, shape=())
-    lmax, sources["length_max"] = _entry(lim, "length_max", "limits", low=1e-6, shape=())
-    lmin = np.broadcast_to(np.asarray(lmin, float), (n,)) if np.ndim(lmin) == 0 else np.asarray(lmin)
-    lmax = np.broadcast_to(np.asarray(lmax, float), (n,)) if np.ndim(lmax) == 0 else np.asarray(lmax)
-    if lmin.shape != (n,) or lmax.shape != (n,):
-        raise DataFileError(f"limits.length_min/length_max: give one value or {n} values")
-    if np.any(lmax - lmin > kw["stroke"] + 1e-9):
-        raise DataFileError(f"limits: length_max - length_min = {np.max(lmax - lmin):.4f} m exceeds the stroke {kw['stroke']:.4f} m")
-    for key, hi in (("ujoint_max", math.pi / 2), ("sjoint_ac_min", math.pi), ("sjoint_ac_max", math.pi),
-                    ("euler_y_max", math.pi / 2)):
-        kw[key], sources[key] = _entry(lim, key, "limits", angle=True, low=0.0, high=hi + 1e-12, shape=())
-    kw["sjoint_c_axis"], sources["sjoint_c_axis"] = _entry(lim, "sjoint_c_axis", "limits", shape=(3,))
-    kw["condition_max"], sources["condition_max"] = _entry(lim, "condition_max", "limits", low=1.0, shape=())
+    lim_src: dict[str, str] = {}
+    lim = _section_values(doc, "limits", lim_src)
+    sources.update(lim_src)
+    lmin, lmax = np.full(n, lim.pop("length_min")), np.full(n, lim.pop("length_max"))
+    if np.any(lmax - lmin > lim["stroke"] + 1e-9):
+        raise DataFileError(f"limits: length_max - length_min = {np.max(lmax - lmin):.4f} m exceeds the stroke {lim['stroke']:.4f} m")
     try:
         geometry = PlatformGeometry(base_points=B, platform_points=P, centre=centre, length_min=lmin,
-                                    length_max=lmax, sources=sources, **kw)
+                                    length_max=lmax, sources=sources, **lim)
     except DataFileError as exc:
         raise DataFileError(str(exc).replace("PlatformGeometry", "geometry/limits")) from None
 
-    an = _section(doc, "analysis")
-    hw, _ = _entry(an, "centre_variation_half_width", "analysis", low=0.0, high=0.1, shape=())
-    npts, _ = _entry(an, "centre_variation_points", "analysis", integer=True, low=1, high=9)
-    sxy, _ = _entry(an, "grid_step_xy", "analysis", angle=True, low=1e-4, high=0.2, shape=())
-    sz, _ = _entry(an, "grid_step_z", "analysis", angle=True, low=1e-4, high=0.2, shape=())
-    ext, _ = _entry(an, "grid_extent", "analysis", angle=True, shape=(3,), low=0.01, high=math.pi)
-    passive, _ = _entry(an, "passive_joint_limits", "analysis")
-    if not isinstance(passive, bool):
-        raise DataFileError(f"analysis.passive_joint_limits: expected true or false, got {passive!r}")
-    analysis = AnalysisSettings(hw, npts, sxy, sz, tuple(float(e) for e in ext), passive)
-
-    if "actuators" in doc:
-        raise DataFileError(f"{p}: actuators: the actuator parameters (Table C.1) are read from "
-                            f"{ACTUATORS_FILE_NAME} only; remove this section")
+    an = _section_values(doc, "analysis")
+    analysis = AnalysisSettings(an["centre_variation_half_width"], an["centre_variation_points"], an["grid_step_xy"],
+                                an["grid_step_z"], tuple(float(e) for e in an["grid_extent"]), an["passive_joint_limits"])
     actuators = default_actuator_data()
 
     dynamics = None
-    dyn = _section(doc, "dynamics", required=False)
-    if dyn is not None:
-        dkw, dsrc = {}, {}
-        for key, shape, low in (("gravity", (3,), None), ("ee_mass", None, 0.0), ("ee_com_from_centre", (3,), None),
-                                ("ee_inertia_com", (3, 3), None), ("link_distal_mass", None, 0.0),
-                                ("link_distal_com_offset", None, 0.0)):
-            dkw[key], dsrc[key] = _entry(dyn, key, "dynamics", shape=shape, low=low)
+    if doc.get("dynamics") is not None:
+        dsrc: dict[str, str] = {}
+        dkw = _section_values(doc, "dynamics", dsrc)
         I = dkw["ee_inertia_com"]
         if not np.allclose(I, I.T) or np.min(np.linalg.eigvalsh(I)) < 0:
             raise DataFileError(f"dynamics.ee_inertia_com: must be symmetric positive semi-definite, got {I.tolist()}")
