@@ -17,6 +17,7 @@ import concurrent.futures as cf
 import contextlib
 import hashlib
 import json
+import math
 import multiprocessing
 import os
 import pickle
@@ -156,10 +157,54 @@ class _Checkpoint:
             np.save(handle, data, allow_pickle=False)
 
 
+def probe_scheduler(address: str, timeout_s: float, what: str = "scheduler", hint: str = "") -> None:
+    """That something at ``address`` answers as a Dask scheduler within ``timeout_s`` (s): the whole
+    exchange (connect, one ``identity`` request, its reply) is bounded, because at a port where
+    something else listens, silent or sending garbage, ``distributed.Client`` waits for ever or
+    fails deep inside. ``AnkleRehabError`` naming the address and the reason if not; ``what`` and
+    ``hint`` word it for the caller (the CLI says ``--scheduler``)."""
+    import asyncio
+
+    if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
+        raise AnkleRehabError(f"{what}: connect timeout = {timeout_s!r} s, expected a positive finite number")
+    if "://" not in address:
+        address = "tcp://" + address
+    if not address.startswith(("tcp://", "tls://")):
+        raise AnkleRehabError(f"{what} = {address!r}: expected 'local' or an address like tcp://host:8786")
+
+    async def identity():
+        from distributed.comm import connect
+
+        comm = await connect(address, timeout=timeout_s)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(identity(), timeout_s))
+    except (asyncio.TimeoutError, TimeoutError):
+        reason = "no answer"
+    except OSError as exc:  # refused (retried until the timeout), unresolvable, unreachable
+        reason = "no answer" if "timed out" in str(exc).lower() else \
+            f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else exc.strerror}"[:200]
+    except Exception as exc:  # bytes that are not Dask's protocol (they can decode to anything)
+        reason = f"the reply is not Dask's protocol ({type(exc).__name__})"
+    else:
+        if isinstance(reply, dict) and reply.get("type") == "Scheduler":
+            return
+        reason = "what answers there is not a Dask scheduler"
+    raise AnkleRehabError(f"{what} {address!r}: cannot connect within {timeout_s:g} s ({reason}); check the "
+                          f"address (tcp://host:port) and that a dask scheduler runs there{hint}")
+
+
 @contextlib.contextmanager
 def dask_client(scheduler, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, n_workers: int = 2) -> Iterator:
     """A ``dask.distributed.Client`` for ``scheduler``: an existing Client (used as is), ``"local"``
-    (a small in-process ``LocalCluster``) or a scheduler address such as ``tcp://host:8786``."""
+    (a small in-process ``LocalCluster``) or a scheduler address such as ``tcp://host:8786``, which
+    must answer as a Dask scheduler within ``timeout_s`` (:func:`probe_scheduler`; else
+    ``AnkleRehabError``)."""
     from dask.distributed import Client, LocalCluster
 
     if isinstance(scheduler, Client):
@@ -173,6 +218,7 @@ def dask_client(scheduler, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, n_worke
                           dashboard_address=None) as cluster, Client(cluster) as client:
             yield client
         return
+    probe_scheduler(scheduler, timeout_s)   # bounded: Client() alone can wait for ever at a non-Dask port
     try:
         client = Client(scheduler, timeout=f"{timeout_s}s")
     except (OSError, TimeoutError, ValueError) as exc:

@@ -31,41 +31,9 @@ MAX_CONNECT_TIMEOUT_S = 600.0
 
 
 def probe_scheduler(address: str, timeout_s: float) -> None:
-    """Before any work: something at ``address`` answers as a Dask scheduler within ``timeout_s``
-    (the whole exchange bounded: a port where something else listens, silent or sending garbage,
-    would make ``distributed.Client`` wait for ever or fail deep inside). ``AnkleRehabError`` if not."""
-    import asyncio
-
-    if "://" not in address:
-        address = "tcp://" + address
-    if not address.startswith(("tcp://", "tls://")):
-        raise AnkleRehabError(f"--scheduler = {address!r}: expected 'local' or an address like tcp://host:8786")
-
-    async def identity():
-        from distributed.comm import connect
-
-        comm = await connect(address, timeout=timeout_s)
-        try:
-            await comm.write({"op": "identity", "reply": True})
-            return await comm.read()
-        finally:
-            comm.abort()
-
-    try:
-        reply = asyncio.run(asyncio.wait_for(identity(), timeout_s))
-    except (asyncio.TimeoutError, TimeoutError):
-        reason = "no answer"
-    except OSError as exc:  # refused (retried until the timeout), unresolvable, unreachable
-        reason = "no answer" if "timed out" in str(exc).lower() else \
-            f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else exc.strerror}"[:200]
-    except Exception as exc:  # bytes that are not Dask's protocol (they can decode to anything)
-        reason = f"the reply is not Dask's protocol ({type(exc).__name__})"
-    else:
-        if isinstance(reply, dict) and reply.get("type") == "Scheduler":
-            return
-        reason = "what answers there is not a Dask scheduler"
-    raise AnkleRehabError(f"--scheduler {address!r}: cannot connect within {timeout_s:g} s ({reason}); check the "
-                          "address (tcp://host:port) and that a dask scheduler runs there (--connect-timeout)")
+    """Before any work: ``optimize.sensitivity_sweep.probe_scheduler`` (the one bounded probe) in the
+    command line's words (``--scheduler``)."""
+    sweep.probe_scheduler(address, timeout_s, what="--scheduler", hint=" (--connect-timeout)")
 
 
 def _poses(ankle, subtalar):
