@@ -204,3 +204,16 @@ def test_custom_ankle_names(plan_file, tmp_path, capsys):
     msg = yaml.safe_load((tmp_path / "a.yaml").read_text())
     assert msg["joint_names"] == ["talocrural", "subtalar"]
     assert "OpenSim coordinates (rad)" in (tmp_path / "a.yaml").read_text().splitlines()[2]
+
+
+def test_urdf_json_states_the_limits(tmp_path, capsys):
+    import json
+
+    code, out, err = run_cli(capsys, "robot", "urdf", "--positions", "length", "--out", tmp_path / "r.urdf", "--json")
+    assert code == 0, err
+    info = json.loads(out)
+    platform = default_platform()
+    assert info["joint_names"] == list(platform.names) and info["positions"] == "length"
+    assert (info["lower_m"], info["upper_m"]) == platform.length_range and info["zero_length_m"] == 0.0
+    assert info["velocity_m_s"] == platform.speed_max and info["effort_N"] == platform.geometry.force_max
+    assert "length (m) between the U-joint and S-joint centres" in (tmp_path / "r.urdf").read_text()
