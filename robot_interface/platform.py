@@ -38,6 +38,7 @@ from anklecore.errors import DataFileError, ModelRangeError, SolverError
 from anklecore.resources import data_path
 from anklecore.schema import show, slash_path
 from biomech.kinematics import rot_x, rot_z, rotation_xyz
+from biomech.parameters import closest
 from robot_interface.actuators import ActuatorData, default_actuator_data
 
 DEFAULT_PLATFORM_FILE = data_path("platform.yaml")
@@ -398,9 +399,9 @@ def _platform_message(doc, problem) -> str:
             return (f"actuators: the actuator parameters (Table C.1) are read from {ACTUATORS_FILE_NAME} only; "
                     "remove this section")
         if not p:
-            return f"{extra}: unknown section{_closest(extra, _TOP_KEYS)}; allowed: {', '.join(_TOP_KEYS)}"
+            return f"{extra}: unknown section{closest(extra, _TOP_KEYS)}; allowed: {', '.join(_TOP_KEYS)}"
         entries = [*PLATFORM_ENTRIES[str(p[0])], *(["layout"] if p[0] == "geometry" else [])]
-        return f"{p[0]}.{extra}: unknown entry{_closest(extra, entries)}; allowed: {', '.join(entries)}"
+        return f"{p[0]}.{extra}: unknown entry{closest(extra, entries)}; allowed: {', '.join(entries)}"
     if problem.keyword == "finite" and (not p or str(p[0]) not in PLATFORM_ENTRIES or len(p) < 2
                                         or str(p[1]) not in PLATFORM_ENTRIES[str(p[0])]):
         return f"field '{slash_path(p)}' {problem.text}"
@@ -449,13 +450,6 @@ def _platform_message(doc, problem) -> str:
     lo = "-inf" if entry.low is None else f"{entry.low / scale:g}"
     hi = "inf" if entry.high is None else f"{entry.high / scale:g}"
     return f"{where} = {show(value)} is outside the allowed range [{lo}, {hi}]{' ' + unit if unit else ''}"
-
-
-def _closest(name: str, known) -> str:
-    import difflib
-
-    match = difflib.get_close_matches(name, list(known), n=1, cutoff=0.5)
-    return f" (did you mean {match[0]!r}?)" if match else ""
 
 
 def load_platform(path: str | os.PathLike | None = None) -> PlatformData:
