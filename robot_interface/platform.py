@@ -427,6 +427,8 @@ def _platform_message(doc, problem) -> str:
     entry, node, rest = PLATFORM_ENTRIES[section][key], _at(doc, p[:2]), p[2:]
     if not isinstance(node, Mapping) or not rest and (problem.keyword == "type" or "value" not in node):
         return f"{where}: expected a mapping with 'value', 'unit' and 'source', got {show(node)}"
+    if rest and (rest[0] not in ("value", "source", "unit") or rest[0] == "unit" and not entry.angle):
+        return f"field '{slash_path(p)}' {problem.text}"   # a key the loader does not read
     if not rest and "source" not in node or rest and rest[0] == "source":
         return f"{where}: every value needs a non-empty 'source' (thesis table, reconstruction or assumed)"
     if not rest and "unit" not in node or rest and rest[0] == "unit":
