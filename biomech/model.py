@@ -29,7 +29,7 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
-from anklecore.errors import DataFileError, ModelRangeError
+from anklecore.errors import AnkleRehabError, DataFileError, ModelRangeError
 from anklecore.io import read_yaml
 from anklecore.resources import data_dir
 from biomech import kinematics, ligament, muscle
@@ -482,33 +482,11 @@ def _parameter_table(axes, attachments, constants: ModelConstants, lig_paths, kn
 
     lig_p, mus_p, ends_p, fixed, changed = [], [], [], [], set()
     shortest, longest = _length_extremes(axes, lig_paths, constants.natural_range)
-    onset = {name: (pose, towards, src) for name, pose, towards, src in constants.onset_poses}
     for element, pth, L_min, L_max in zip(attachments.ligaments, lig_paths, shortest, longest):
-        range_end = max(L_max / (1.0 + constants.end_range_strain), L_min)
-        range_end_source = (f"rule range_end (data/model.yaml ligament_rest_length): max(L_max / (1 + "
-                            f"{constants.end_range_strain:g}), L_min), L_min / L_max = the shortest / longest "
-                            "length over the natural range")
-        if "rest_length_m" in element.params:
-            rest, rest_source = element.param("rest_length_m").value, element.param("rest_length_m").source
-        elif constants.rest_length_rule == "onset_pose" and element.name in onset:
-            pose, towards, src = onset[element.name]
-            L_pose, L_towards = (float(ca.evalf(_path_lengths(axes, [pth], ca.DM(q))[0])) for q in (pose, towards))
-            pose_deg = ", ".join(f"{np.rad2deg(v):g}" for v in pose)
-            if L_towards > L_pose:
-                rest = L_pose
-                rest_source = (f"rule onset_pose (data/model.yaml ligament_rest_length.onset_poses): the length at "
-                               f"(theta_a, theta_s) = ({pose_deg}) deg; {src}")
-            else:  # the model path shortens where the source says the ligament tenses: geometry disagrees
-                rest = range_end
-                rest_source = (f"{range_end_source}; the onset pose ({pose_deg}) deg of data/model.yaml is not used: "
-                               "the model path shortens in the direction in which the source says the ligament "
-                               f"tenses ({src})")
-        elif constants.rest_length_rule in ("range_end", "onset_pose"):
-            rest, rest_source = range_end, range_end_source
-        else:
-            neutral_length = float(sum(np.linalg.norm(np.diff(pth.points_G0, axis=0), axis=1)))
-            rest = neutral_length * (1.0 - element.param("prestrain").value)
-            rest_source = "rule neutral_prestrain (data/model.yaml): neutral length * (1 - prestrain)"
+        rest, rest_source = rest_length_by_rule(
+            constants, element, L_min, L_max,
+            lambda q, pth=pth: float(ca.evalf(_path_lengths(axes, [pth], ca.DM(q))[0])),
+            float(sum(np.linalg.norm(np.diff(pth.points_G0, axis=0), axis=1))))
         lig_p.append(entry("ligaments", element.name, "rest_length_m", rest, rest_source))
         lig_p += [entry("ligaments", element.name, f, element.param(f).value, element.param(f).source)
                   for f in LIGAMENT_P[1:]]
@@ -577,6 +555,54 @@ def _path_lengths(axes, paths, q, endpoints=None):
     return (ca.vertcat(*lengths) if lengths else ca.SX(0, 1)), all_points
 
 
+def rest_length_by_rule(constants: ModelConstants, element, L_min: float, L_max: float, length_at,
+                        neutral_length: float) -> tuple[float, str]:
+    """(rest length l0 (m), its source) of a ligament by data/model.yaml's rule (ligament_rest_length):
+    the element's own ``rest_length_m`` if it has one; else rule onset_pose (the length at the
+    published onset pose, ``length_at(q)``, if the path lengthens from there in the direction the
+    source gives), range_end ``max(L_max / (1 + end_range_strain), L_min)`` (``L_min``/``L_max``: the
+    shortest/longest length over the natural range, :func:`natural_range_poses`) or neutral_prestrain
+    (``neutral_length * (1 - prestrain)``)."""
+    onset = {name: (pose, towards, src) for name, pose, towards, src in constants.onset_poses}
+    range_end = max(L_max / (1.0 + constants.end_range_strain), L_min)
+    range_end_source = (f"rule range_end (data/model.yaml ligament_rest_length): max(L_max / (1 + "
+                        f"{constants.end_range_strain:g}), L_min), L_min / L_max = the shortest / longest "
+                        "length over the natural range")
+    if "rest_length_m" in element.params:
+        rest, rest_source = element.param("rest_length_m").value, element.param("rest_length_m").source
+    elif constants.rest_length_rule == "onset_pose" and element.name in onset:
+        pose, towards, src = onset[element.name]
+        L_pose, L_towards = length_at(pose), length_at(towards)
+        pose_deg = ", ".join(f"{np.rad2deg(v):g}" for v in pose)
+        if L_towards > L_pose:
+            rest = L_pose
+            rest_source = (f"rule onset_pose (data/model.yaml ligament_rest_length.onset_poses): the length at "
+                           f"(theta_a, theta_s) = ({pose_deg}) deg; {src}")
+        else:  # the model path shortens where the source says the ligament tenses: geometry disagrees
+            rest = range_end
+            rest_source = (f"{range_end_source}; the onset pose ({pose_deg}) deg of data/model.yaml is not used: "
+                           "the model path shortens in the direction in which the source says the ligament "
+                           f"tenses ({src})")
+    elif constants.rest_length_rule in ("range_end", "onset_pose"):
+        rest, rest_source = range_end, range_end_source
+    else:
+        rest = neutral_length * (1.0 - element.param("prestrain").value)
+        rest_source = "rule neutral_prestrain (data/model.yaml): neutral length * (1 - prestrain)"
+    return float(rest), rest_source
+
+
+def natural_range_poses(natural_range, n_grid: int = 81) -> np.ndarray:
+    """(2, n) poses of the natural range: the grid points inside the region bounded by the ellipse arcs
+    through the four single-joint limits (combined extremes such as full plantarflexion with full
+    eversion are not part of a natural range of motion)."""
+    (a0, a1), (s0, s1) = natural_range
+    A, S = np.meshgrid(np.linspace(a0, a1, n_grid), np.linspace(s0, s1, n_grid))
+    scale_a = np.where(A >= 0, a1, -a0)
+    scale_s = np.where(S >= 0, s1, -s0)
+    inside = (A / scale_a) ** 2 + (S / scale_s) ** 2 <= 1.0 + 1e-12
+    return np.vstack([A[inside], S[inside]])
+
+
 def _length_extremes(axes, paths, natural_range, n_grid: int = 81) -> tuple[np.ndarray, np.ndarray]:
     """Each path's shortest and longest length over the natural range: the region bounded by the
     ellipse arcs through the four single-joint limits (combined extremes such as full plantarflexion
@@ -585,12 +611,8 @@ def _length_extremes(axes, paths, natural_range, n_grid: int = 81) -> tuple[np.n
         return np.zeros(0), np.zeros(0)
     q = ca.SX.sym("q", 2)
     f = ca.Function("L", [q], [_path_lengths(axes, paths, q)[0]])
-    (a0, a1), (s0, s1) = natural_range
-    A, S = np.meshgrid(np.linspace(a0, a1, n_grid), np.linspace(s0, s1, n_grid))
-    scale_a = np.where(A >= 0, a1, -a0)
-    scale_s = np.where(S >= 0, s1, -s0)
-    inside = (A / scale_a) ** 2 + (S / scale_s) ** 2 <= 1.0 + 1e-12
-    L = np.asarray(f.map(int(inside.sum()))(np.vstack([A[inside], S[inside]])))
+    poses = natural_range_poses(natural_range, n_grid)
+    L = np.asarray(f.map(poses.shape[1])(poses))
     return L.min(axis=1), L.max(axis=1)
 
 
@@ -769,27 +791,54 @@ def _build_functions(axes, lig_paths, mus_paths, table: ParameterTable, lam1, ta
 
 def build_default_model(side: str = "right", knee_angle_deg: float | None = None,
                         gravity_G: tuple[float, float, float] | None = None,
-                        ligament_smoothing: float = 0.0, overrides: ModelOverrides | None = None) -> AnkleModel:
-    """The default model: myo-sim anatomy, data/attachments.yaml, data/model.yaml, with the values of
-    a model file (``overrides``, :func:`load_model_file`) on top. Explicit ``knee_angle_deg`` and
-    ``gravity_G`` win over the file's. Built once per distinct argument set (the last few kept)."""
+                        ligament_smoothing: float = 0.0, overrides: ModelOverrides | None = None,
+                        attachments_file: str | Path | None = None) -> AnkleModel:
+    """The default model: myo-sim anatomy, data/attachments.yaml (or the user's ``attachments_file``),
+    data/model.yaml, with the values of a model file (``overrides``, :func:`load_model_file`) on top.
+    Explicit ``knee_angle_deg`` and ``gravity_G`` win over the file's. Built once per distinct argument
+    set (the last few kept; an attachment file by its path and content)."""
     overrides = overrides or ModelOverrides()
     if knee_angle_deg is not None:
         overrides = overrides.without("knee_deg")
     gravity = None if gravity_G is None else tuple(float(g) for g in np.asarray(gravity_G, float).reshape(3))
     return _default_model(side, None if knee_angle_deg is None else float(knee_angle_deg), gravity,
-                          float(ligament_smoothing), overrides)
+                          float(ligament_smoothing), overrides, _attachments_key(attachments_file))
+
+
+def _attachments_key(path) -> tuple[str, str] | None:
+    """(path, SHA-256 of the content) of a user attachment file: the model cache's key, so that an
+    edited file is read again. None: the package's data/attachments.yaml."""
+    if path is None:
+        return None
+    try:
+        content = Path(path).read_bytes()
+    except OSError as exc:
+        raise DataFileError(f"--attachments = {str(path)!r}: cannot read the attachment file: "
+                            f"{exc.strerror or exc}") from None
+    return str(path), hashlib.sha256(content).hexdigest()
 
 
 @lru_cache(maxsize=8)
-def _default_model(side, knee_angle_deg, gravity_G, ligament_smoothing, overrides) -> AnkleModel:
-    from geometry.anatomy import load_default_anatomy
+def _default_model(side, knee_angle_deg, gravity_G, ligament_smoothing, overrides, attachments_key=None) -> AnkleModel:
     from geometry.attachments import load_attachments
 
+    attachments = load_attachments(None if attachments_key is None else attachments_key[0])
+    return model_with_attachments(attachments, side, knee_angle_deg, gravity_G, ligament_smoothing, overrides)
+
+
+def model_with_attachments(attachments, side: str = "right", knee_angle_deg: float | None = None,
+                           gravity_G=None, ligament_smoothing: float = 0.0,
+                           overrides: ModelOverrides | None = None) -> AnkleModel:
+    """The default model with the points of ``attachments`` (a geometry.attachments.AttachmentSet, e.g.
+    one being edited in the studio): ``build_default_model`` builds its models here (not cached)."""
+    from geometry.anatomy import load_default_anatomy
+
+    overrides = overrides or ModelOverrides()
+    if knee_angle_deg is not None:
+        overrides = overrides.without("knee_deg")
     constants = _with_overrides(load_model_constants(), overrides)
     knee = constants.knee_angle if knee_angle_deg is None else float(np.deg2rad(knee_angle_deg))
     anatomy = load_default_anatomy(side=side, knee_angle=knee)
-    attachments = load_attachments()
     return build_model(anatomy, attachments, constants, side=side, gravity_G=gravity_G,
                        ligament_smoothing=ligament_smoothing, overrides=overrides)
 
@@ -810,3 +859,33 @@ def load_model_file(path: str | Path) -> ModelOverrides:
 def build_model_from_file(path: str | Path, side: str = "right", **kwargs) -> AnkleModel:
     """``build_default_model(side, overrides=load_model_file(path), **kwargs)``."""
     return build_default_model(side, overrides=load_model_file(path), **kwargs)
+
+
+def element_function(model: AnkleModel, name: str) -> ca.Function:
+    """One element on its own, its points free: ``element_NAME(q, points_G0, p) -> (L, R, force)``, with
+    ``points_G0`` the element's n points in G at neutral (3n, x y z per point, each on its body of
+    ``model.paths``), L the path length (5.18)-(5.19) (m), R = -dL/dq (1x2, m) and force the static
+    tension (N): a ligament's steady-state tension of the model's law, a muscle's static passive force,
+    with the element's values from ``p`` (its ``rest_length_m`` for a ligament). The same expressions
+    as the model's Functions (``_body_point``, ``_path_length``, ``ligament``, ``muscle``), for moving
+    points without rebuilding the model (the studio); map it over poses with ``.map(n)``."""
+    paths = {pth.name: pth for pth in model.paths}
+    if name not in paths:
+        raise AnkleRehabError(f"element = {name!r}: unknown; known {list(paths)}")
+    pth = paths[name]
+    q = ca.SX.sym("q", 2)
+    points = ca.SX.sym("points_G0", 3 * len(pth.bodies))
+    p = ca.SX.sym("p", len(model.param_names))
+    current = [_body_point(model.axes, body, q, points[3 * i:3 * i + 3]) for i, body in enumerate(pth.bodies)]
+    L = _path_length([current[i + 1] - current[i] for i in range(len(current) - 1)])
+    R = -ca.jacobian(L, q)
+    if pth.kind == "ligament":
+        k = model.ligament_names.index(name)
+        l0, A, B = model.parameters.pick(p, "ligaments", name, LIGAMENT_P)
+        force = ligament.steady_state_tension((L - l0) / l0, A, B, float(model.lambda1[k]),
+                                              F_thres=model.constants.force_cap_N, mode=model.constants.steady_state,
+                                              smoothing=model.ligament_smoothing)
+    else:
+        F_max, l_ts, l_opt, penn = model.parameters.pick(p, "muscles", name, MUSCLE_P)
+        force = muscle.static_passive_force(L, F_max, l_opt, l_ts, penn)
+    return ca.Function(f"element_{name}", [q, points, p], [L, R, force], ["q", "points_G0", "p"], ["L", "R", "force"])

@@ -302,12 +302,13 @@ def load_references(directory=VALIDATION_DIR) -> tuple[list[Source], list[Check]
 # ---------------------------------------------------------------------------------------------
 # Model quantities (all through the model's casadi Functions)
 # ---------------------------------------------------------------------------------------------
-def default_model_for_knee(knee_deg: float, overrides=None):
-    """The default model (or a model file's, ``overrides``) at a knee angle, without gravity (cached
-    by build_default_model)."""
+def default_model_for_knee(knee_deg: float, overrides=None, attachments_file=None):
+    """The default model (or a model file's, ``overrides``; a user's ``attachments_file``) at a knee
+    angle, without gravity (cached by build_default_model)."""
     from biomech.model import build_default_model
 
-    return build_default_model(knee_angle_deg=float(knee_deg), gravity_G=(0.0, 0.0, 0.0), overrides=overrides)
+    return build_default_model(knee_angle_deg=float(knee_deg), gravity_G=(0.0, 0.0, 0.0), overrides=overrides,
+                               attachments_file=attachments_file)
 
 
 class _Evaluator:

@@ -238,7 +238,7 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         impedance = PL.impedance_schedule(t_key)
         limits = {"end_tolerance_rad": list(settings.end_tolerance_rad), "proximity_rad": settings.proximity_rad}
         stats = dict(res.stats, cost_initial=res.cost_initial, cost_final=res.cost_final,
-                     keypoints_rad=res.keypoints.tolist())
+                     keypoints_rad=res.keypoints.tolist(), keypoints_initial_rad=res.keypoints_initial.tolist())
     else:
         motion = None
         ex = build_exercise(exercise, start, end, duration, via, amplitude, hold_s, periodic)

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from anklecore.errors import AnkleRehabError
-from anklerehab.commands.model_options import check_knee, load_overrides, model_options
+from anklerehab.commands.model_options import attachments_from_context, check_knee, load_overrides, model_options
 
 
 @click.command("validate")
@@ -31,10 +31,12 @@ def validate_command(out_dir, references, no_plots, knee_deg, model_file, as_jso
     check_output_dir(out_dir)
     overrides = load_overrides(model_file)
     model_for_knee = None
-    if overrides:
-        if knee_deg is None and "knee_deg" in overrides:
+    attachments = attachments_from_context()
+    if overrides or attachments is not None:
+        if overrides and knee_deg is None and "knee_deg" in overrides:
             knee_deg = float(overrides.get("knee_deg"))
-        model_for_knee = functools.partial(validation.default_model_for_knee, overrides=overrides)
+        model_for_knee = functools.partial(validation.default_model_for_knee, overrides=overrides,
+                                           attachments_file=attachments)
     directory = Path(references) if references else validation.VALIDATION_DIR
     if not directory.is_dir():
         raise AnkleRehabError(f"--references = {str(directory)!r}: no such folder of reference files")
