@@ -20,7 +20,7 @@ from anklecore.errors import AnkleRehabError
 
 # One module per command group; each adds its commands with ``register(main_group)``.
 COMMAND_MODULES = ("model", "attachments", "plan", "sensitivity", "robot", "execute", "assess", "calibrate",
-                   "validate", "run", "signing")
+                   "validate", "run", "signing", "studio")
 
 
 #: the loggers of our packages, whose level -v/-q set (third-party loggers stay at warnings)

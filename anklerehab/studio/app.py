@@ -14,6 +14,7 @@ ligament loads; an execution folder's measured motion against the plan).
 """
 from __future__ import annotations
 
+import contextlib
 import io
 import logging
 import threading
@@ -27,12 +28,12 @@ from anklecore.errors import AnkleRehabError
 
 log = logging.getLogger(__name__)
 
-BONE_COLORS = {"tibia": (222, 214, 196), "fibula": (210, 200, 180), "talus": (226, 196, 160),
-               "foot": (235, 222, 200), "toes": (235, 222, 200)}
+BONE_COLORS = {"tibia": (176, 160, 130), "fibula": (160, 140, 110), "talus": (200, 150, 100),
+               "foot": (190, 170, 135), "toes": (190, 170, 135)}
 BODY_OF_BONE = {"tibia": "shank", "fibula": "shank", "talus": "talus", "foot": "foot", "toes": "foot"}
 LIGAMENT_COLD, LIGAMENT_HOT = np.array([70, 110, 220]), np.array([230, 30, 30])
 MUSCLE_COLD, MUSCLE_HOT = np.array([150, 150, 150]), np.array([200, 120, 0])
-CAMERA = {"position": (-0.42, 0.16, -0.10), "look_at": (0.0, 0.02, 0.02), "up": (0.0, 0.0, -1.0)}
+CAMERA = {"position": (-0.26, 0.10, -0.06), "look_at": (0.0, 0.03, 0.03), "up": (0.0, 0.0, -1.0)}
 
 
 def _quat_wxyz(R: np.ndarray) -> np.ndarray:
@@ -61,6 +62,7 @@ class Studio:
         self.lock = threading.RLock()
         self.q = np.zeros(2)
         self.selected: str | None = None
+        self._loaded_curves = None  # (element, Curves) as first shown: the dashed reference
         self.drag_points: np.ndarray | None = None  # the selected element's points while dragged (G at neutral)
         self.latencies_s: list[float] = []  # per drag update: snap + curves + GUI push
         self.server = None
@@ -77,7 +79,9 @@ class Studio:
         from anklerehab.studio.gate import TokenGate
 
         self.viser = viser
-        self.server = viser.ViserServer(host="127.0.0.1", port=0, label="anklerehab studio", verbose=False)
+        # viser prints its own (internal, tokenless) address to stdout: not for the user, who gets the gate's
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server = viser.ViserServer(host="127.0.0.1", port=0, label="anklerehab studio", verbose=False)
         self.gate = TokenGate(self.server.get_port(), self.requested_port).start()
         self.server.scene.set_up_direction("-z")
         self._build_scene()
@@ -121,7 +125,7 @@ class Studio:
             vertices = np.asarray(g["points"], float).reshape(-1, 3) + origins[body]  # G at neutral
             faces = np.asarray(g["triangles"], np.int32).reshape(-1, 3)
             scene.add_mesh_simple(f"/{body}/{bone}", vertices=vertices, faces=faces, color=BONE_COLORS[bone],
-                                  opacity=0.55 if bone in ("tibia", "fibula") else 0.8, flat_shading=False)
+                                  opacity=0.6 if bone in ("tibia", "fibula") else 1.0, flat_shading=False)
         axes = s.model.axes
         for name, body, point, axis, colour in (("ankle", "shank", axes.point_ankle_G, axes.axis_ankle_G, (200, 0, 200)),
                                                 ("subtalar", "talus", axes.point_subtalar_G, axes.axis_subtalar_G, (0, 160, 0))):
@@ -194,14 +198,18 @@ class Studio:
             names = [p.name for p in m.paths]
             self.element = gui.add_dropdown("element", tuple(names), initial_value="CFL" if "CFL" in names else names[0])
             self.edit_status = gui.add_markdown("")
+            self.sweep = gui.add_dropdown("curves over", ("ankle", "subtalar"), initial_value="ankle",
+                                          hint="the ankle sweep at theta_s = 0, the subtalar sweep at theta_a = 0")
             self.plots = {}
-            for key, title in (("L", "length (mm)"), ("R", "moment arm (mm)"), ("F", "tension (N)"),
-                               ("P", "passive moment (N m)")):
+            for key, title in (("L", "length (mm)"), ("R", "moment arm about the swept joint (mm)"),
+                               ("F", "tension (N)"), ("P", "passive resistive moment of the model (N m)")):
                 self.plots[key] = gui.add_uplot(
                     data=(np.rad2deg(s.ankle_grid), np.zeros(len(s.ankle_grid)), np.zeros(len(s.ankle_grid))),
-                    series=({"label": "angle (deg)"}, {"label": "ankle sweep", "stroke": "#c03030", "width": 2},
-                            {"label": "subtalar sweep", "stroke": "#3050c0", "width": 2}),
+                    series=({"label": "angle (deg)"}, {"label": "edited", "stroke": "#c03030", "width": 2},
+                            {"label": "as loaded", "stroke": "#909090", "width": 1, "dash": [4, 4]}),
+                    scales={"x": {"time": False}}, axes=({"label": "swept angle (deg)"}, {}),
                     title=title, aspect=2.2)
+            self.sweep.on_update(lambda _: self._refresh_element())
             self.checks = gui.add_markdown("")
             self.undo_button = gui.add_button("Undo", disabled=True)
             self.save_path = gui.add_text("save to", initial_value="" if self.save_file is None else str(self.save_file))
@@ -293,19 +301,17 @@ class Studio:
         self.undo_button.disabled = not s.undo_stack
 
     def _show_curves(self, c) -> None:
-        x = np.rad2deg(c.ankle_rad)
-        xs = np.rad2deg(c.subtalar_rad)
-        # one x axis in degrees for both sweeps (the two ranges differ; each series is sampled on its own grid)
-        grid = np.union1d(x, xs)
-
-        def on(grid_x, xp, fp):
-            y = np.interp(grid_x, xp, fp)
-            y[(grid_x < xp[0]) | (grid_x > xp[-1])] = np.nan
-            return y
-
-        for key, scale, data in (("L", 1e3, c.length_m), ("R", 1e3, c.moment_arm_m), ("F", 1.0, c.force_N),
-                                 ("P", 1.0, c.passive_moment_Nm or self.session.passive_curves())):
-            self.plots[key].data = (grid, on(grid, x, scale * data["ankle"]), on(grid, xs, scale * data["subtalar"]))
+        """The chosen sweep's curves of the element: as edited (red) and as loaded (grey, dashed)."""
+        sweep = self.sweep.value
+        x = np.rad2deg(c.ankle_rad if sweep == "ankle" else c.subtalar_rad)
+        if self._loaded_curves is None or self._loaded_curves[0] != self.selected:
+            self._loaded_curves = (self.selected, c)
+        ref = self._loaded_curves[1]
+        passive = c.passive_moment_Nm or self.session.passive_curves()
+        ref_passive = ref.passive_moment_Nm or passive
+        for key, scale, data, base in (("L", 1e3, c.length_m, ref.length_m), ("R", 1e3, c.moment_arm_m, ref.moment_arm_m),
+                                       ("F", 1.0, c.force_N, ref.force_N), ("P", 1.0, passive, ref_passive)):
+            self.plots[key].data = (x, scale * np.asarray(data[sweep]), scale * np.asarray(base[sweep]))
 
     def _show_checks(self, name: str) -> None:
         from anklerehab.studio.checks import element_checks

@@ -66,11 +66,12 @@ class PlanReplay:
         except (OSError, ValueError) as exc:
             raise DataFileError(f"{log_file}: not a readable log ({exc})") from None
         t_key = next((k for k in ("t", "time_s", "time") if k in log), None)
-        q_key = next((k for k in ("q", "q_rad", "q_measured") if k in log), None)
+        # the joint angles the controller estimated from the robot's measurements (the plant's truth if absent)
+        q_key = next((k for k in ("foot_q_est", "foot_q_true") if k in log), None)
         if t_key is None or q_key is None:
-            raise DataFileError(f"{log_file}: fields 'time_s' and 'q_rad' (or t, q) missing; has {sorted(log)}")
+            raise DataFileError(f"{log_file}: fields 't' and 'foot_q_est' missing; has {sorted(log)}")
         t, q = log[t_key].ravel(), log[q_key].reshape(len(log[t_key].ravel()), -1)[:, :2]
-        lig_key = next((k for k in ("ligament_tension_N", "f_lig", "ligament_force_N") if k in log), None)
+        lig_key = next((k for k in ("ligament_tension", "ligament_tension_true") if k in log), None)
         tension = None
         if lig_key is not None:
             tl = np.asarray(log[lig_key], float).reshape(len(t), -1)
