@@ -84,6 +84,10 @@ class Studio:
             self.server = viser.ViserServer(host="127.0.0.1", port=0, label="anklerehab studio", verbose=False)
         self.gate = TokenGate(self.server.get_port(), self.requested_port).start()
         self.server.scene.set_up_direction("-z")
+        # no image-based lighting and no shadows: preparing an HDRI environment map blocks a software
+        # WebGL renderer (headless chromium, remote desktops) for tens of seconds; direct lights suffice
+        self.server.scene.configure_environment_map(hdri=None)
+        self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self._build_scene()
         self._build_gui()
         self.server.on_client_connect(self._on_connect)
@@ -125,7 +129,8 @@ class Studio:
             vertices = np.asarray(g["points"], float).reshape(-1, 3) + origins[body]  # G at neutral
             faces = np.asarray(g["triangles"], np.int32).reshape(-1, 3)
             scene.add_mesh_simple(f"/{body}/{bone}", vertices=vertices, faces=faces, color=BONE_COLORS[bone],
-                                  opacity=0.6 if bone in ("tibia", "fibula") else 1.0, flat_shading=False)
+                                  opacity=0.6 if bone in ("tibia", "fibula") else 1.0, flat_shading=False,
+                                  cast_shadow=False, receive_shadow=False)
         axes = s.model.axes
         for name, body, point, axis, colour in (("ankle", "shank", axes.point_ankle_G, axes.axis_ankle_G, (200, 0, 200)),
                                                 ("subtalar", "talus", axes.point_subtalar_G, axes.axis_subtalar_G, (0, 160, 0))):
