@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= results
 
-.PHONY: run test bench fuzz install install-test wheel clean
+.PHONY: run test bench fuzz install install-test browser wheel clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,7 +24,11 @@ install-test: $(VENV)/.installed-test
 run: install
 	MPLBACKEND=Agg $(BIN)/anklerehab run --out $(OUT)
 
-test: install-test
+# the studio's browser tests need Debian's chromium and chromedriver (installed here when missing)
+browser:
+	sh tests/install_browser.sh
+
+test: install-test browser
 	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 -q
 
 .PHONY: docs

@@ -189,6 +189,22 @@ def cases() -> list[tuple[list[str], str]]:
     add((["model", "export", "--format", "osim", "--out", "y.osim", "--knee", "nan"], "--knee"))
     add((["model", "export", "--format", "osim", "--out", "y.osim", "--model", MISSING], "missing"))
     c += [(["model", "compare-osim", p], p.strip("{}")) for p in (MISSING, FOLDER)]
+    # --attachments (every model command; refused while the options are read)
+    c += [(["lengths", "--ankle", "0", "--subtalar", "0", "--attachments", p], p.strip("{}"))
+          for p in (MISSING, NOT_UTF8, CORRUPT_YAML, EMPTY, LIST_YAML, FOLDER)]
+    add((["wrench", "--ankle", "0", "--subtalar", "0", "--attachments", CORRUPT_YAML], "corrupt_yaml"))
+    # studio (every case is refused before the server starts)
+    st = ["studio", "--no-browser", "--serve-seconds", "1"]
+    for opt, v in (("--port", "70000"), ("--port", "-1"), ("--port", "abc"), ("--knee", "nan"), ("--knee", "200"),
+                   ("--side", "up"), ("--serve-seconds", "0")):
+        add((st + [opt, v], opt))
+    c += [(st + ["--plan", p], p.strip("{}")) for p in (MISSING, NOT_UTF8, CORRUPT_JSON, EMPTY, FOLDER)]
+    c += [(st + ["--attachments", p], p.strip("{}")) for p in (MISSING, NOT_UTF8, CORRUPT_YAML, EMPTY, FOLDER)]
+    add((st + ["--model", NOT_UTF8], "not_utf8"))
+    add((st + ["--execution", FOLDER], "--execution"))
+    add((st + ["--plan", CORRUPT_JSON, "--execution", FOLDER], "corrupt_json"))
+    add((st + ["--save-to", FOLDER], "folder"))
+    add((st + ["--save-to", PROC + ".yaml"], PROC))
     return c
 
 

@@ -93,7 +93,15 @@ def body_text(driver) -> str:
 
 
 def tab(driver, name: str) -> None:
-    driver.find_element("xpath", f"//button[@role='tab'][.//*[text()='{name}'] or text()='{name}']").click()
+    """Open a tab of the control panel (a script click: WebDriver's own waits on software rendering)."""
+    found = driver.execute_script("const t = Array.from(document.querySelectorAll('[role=tab]'))"
+                                  ".find(b => b.textContent.trim() === arguments[0]); if (t) t.click(); return !!t", name)
+    assert found, f"no tab {name!r}"
+
+
+def visible(driver, selector: str) -> list:
+    return driver.execute_script("return Array.from(document.querySelectorAll(arguments[0]))"
+                                 ".filter(e => e.offsetParent !== null)", selector)
 
 
 def dismiss_notices(driver) -> None:
@@ -172,11 +180,15 @@ def test_edit_then_save_writes_a_valid_file_that_lengths_reproduces(page, studio
     assert 0 < latency < 5.0  # bounded (the measured latency is a benchmark: bench/bench_studio.py)
     assert studio.release(1, target) is not None
     out = tmp_path / "edited.yaml"
-    box = page.find_element("xpath", "//input[not(contains(@class, 'NumberInput'))][@type='text'][ancestor::*[.//*[text()='save to']]]")
-    box.clear()
+    from selenium.webdriver.common.keys import Keys
+
+    box = visible(page, "input[type=text]:not(.mantine-NumberInput-input)")[0]  # the Edit tab's one: "save to"
+    box.send_keys(Keys.CONTROL, "a")
     box.send_keys(str(out))
     wait_for(lambda: studio.save_path.value == str(out), "the save path to reach the server")
-    page.find_element("xpath", "//button[.//*[text()='Save'] or text()='Save']").click()
+    save = [b for b in visible(page, "button") if b.text.strip() == "Save"]
+    assert len(save) == 1
+    save[0].click()
     wait_for(out.exists, "the saved file")
     wait_for(lambda: f"saved {out}" in body_text(page), "the save message")
     dismiss_notices(page)

@@ -63,6 +63,7 @@ class Studio:
         self.q = np.zeros(2)
         self.selected: str | None = None
         self._loaded_curves = None  # (element, Curves) as first shown: the dashed reference
+        self._dragging = False
         self.drag_points: np.ndarray | None = None  # the selected element's points while dragged (G at neutral)
         self.latencies_s: list[float] = []  # per drag update: snap + curves + GUI push
         self.server = None
@@ -136,7 +137,8 @@ class Studio:
                                                 ("subtalar", "talus", axes.point_subtalar_G, axes.axis_subtalar_G, (0, 160, 0))):
             p, a = np.asarray(point, float), np.asarray(axis, float)
             scene.add_line_segments(f"/{body}/axis_{name}", points=np.array([[p - 0.07 * a, p + 0.07 * a]]),
-                                    colors=np.array(colour, np.uint8), line_width=3.0)
+                                    colors=np.array(colour, np.uint8), thickness=3.0,
+                                    thickness_units="screen")
         scene.add_icosphere("/foot/interaction_point", radius=0.005, color=(20, 20, 20),
                             position=tuple(np.asarray(s.model.x_E0, float)))
         scene.add_box("/foot/footplate", dimensions=(0.12, 0.26, 0.006), color=(90, 90, 110), opacity=0.35,
@@ -174,7 +176,7 @@ class Studio:
         points, colours = np.array(segs), np.array(cols, np.uint8)
         if self.elements_handle is None:
             self.elements_handle = self.server.scene.add_line_segments("/elements", points=points, colors=colours,
-                                                                      line_width=3.0)
+                                                                      thickness=3.0, thickness_units="screen")
         else:
             self.elements_handle.points = points
             self.elements_handle.colors = colours
@@ -289,8 +291,7 @@ class Studio:
             for i, (body, p) in enumerate(zip(pth.bodies, pts)):
                 h = self.server.scene.add_transform_controls(
                     f"/{body}/handle_{i}", scale=0.03, disable_rotations=True, position=tuple(p), depth_test=False)
-                h.on_update(lambda _, i=i, h=h: self.drag(i, np.asarray(h.position, float)))
-                h.on_drag_end(lambda _, i=i, h=h: self.release(i, np.asarray(h.position, float)))
+                h.on_update(lambda event, i=i: self._handle_event(i, event))
                 self.handles.append(h)
             self._refresh_element()
 
@@ -326,6 +327,19 @@ class Studio:
         for r in rows:
             lines.append(f"| {r['name']} | {r['model']} | {r['reference']} | {'PASS' if r['ok'] else 'FAIL'} |")
         self.checks.content = "**checks of this element**\n\n" + "\n".join(lines)
+
+    def _handle_event(self, index: int, event) -> None:
+        """A handle's drag: start, moves, release (callbacks may arrive out of order: a move after the
+        release is dropped)."""
+        p = np.asarray(event.target.position, float)
+        if event.phase == "start":
+            self._dragging = True
+        elif event.phase == "update":
+            if self._dragging:
+                self.drag(index, p)
+        else:
+            self._dragging = False
+            self.release(index, p)
 
     def drag(self, index: int, p_G0: np.ndarray) -> float:
         """A handle moved: snap, recompute the element's curves, redraw. Returns the seconds taken."""
