@@ -93,10 +93,8 @@ def body_text(driver) -> str:
 
 
 def tab(driver, name: str) -> None:
-    """Open a tab of the control panel (a script click: WebDriver's own waits on software rendering)."""
-    found = driver.execute_script("const t = Array.from(document.querySelectorAll('[role=tab]'))"
-                                  ".find(b => b.textContent.trim() === arguments[0]); if (t) t.click(); return !!t", name)
-    assert found, f"no tab {name!r}"
+    """Open a tab of the control panel (a real click: Mantine's tabs ignore a script's click())."""
+    driver.find_element("xpath", f"//*[@role='tab']//*[text()='{name}'] | //*[@role='tab'][text()='{name}']").click()
 
 
 def visible(driver, selector: str) -> list:
@@ -182,7 +180,7 @@ def test_edit_then_save_writes_a_valid_file_that_lengths_reproduces(page, studio
     out = tmp_path / "edited.yaml"
     from selenium.webdriver.common.keys import Keys
 
-    box = visible(page, "input[type=text]:not(.mantine-NumberInput-input)")[0]  # the Edit tab's one: "save to"
+    box = visible(page, "input.mantine-TextInput-input")[0]  # the Edit tab's one: "save to"
     box.send_keys(Keys.CONTROL, "a")
     box.send_keys(str(out))
     wait_for(lambda: studio.save_path.value == str(out), "the save path to reach the server")
