@@ -177,6 +177,9 @@ def test_edit_then_save_writes_a_valid_file_that_lengths_reproduces(page, studio
     latency = studio.drag(1, target)
     assert 0 < latency < 5.0  # bounded (the measured latency is a benchmark: bench/bench_studio.py)
     assert studio.release(1, target) is not None
+    wait_for(lambda: "moved CFL point 1" in body_text(page), "the edit to show")
+    dismiss_notices(page)
+    screenshot(page, "studio_edit.png")
     out = tmp_path / "edited.yaml"
     from selenium.webdriver.common.keys import Keys
 
@@ -189,8 +192,6 @@ def test_edit_then_save_writes_a_valid_file_that_lengths_reproduces(page, studio
     save[0].click()
     wait_for(out.exists, "the saved file")
     wait_for(lambda: f"saved {out}" in body_text(page), "the save message")
-    dismiss_notices(page)
-    screenshot(page, "studio_edit.png")
     assert "edited in studio" in out.read_text()
     code, _, err = run_cli(capsys, "attachments", "validate", str(out))
     assert code == 0, err

@@ -35,13 +35,13 @@ def studio_command(knee_deg, model_file, side, plan_file, execution_dir, save_fi
     attachments = attachments_from_context()
     if execution_dir is not None and plan_file is None:
         raise AnkleRehabError("--execution needs --plan (the plan that was executed)")
-    if execution_dir is not None and not (Path(execution_dir) / "log.npz").is_file():
-        raise AnkleRehabError(f"--execution = {str(execution_dir)!r}: no log.npz there (not an "
-                              "'anklerehab execute --out' folder)")
     if plan_file is not None:
         from plans.format import load_plan
 
         load_plan(plan_file)  # refused before the server starts
+    if execution_dir is not None and not (Path(execution_dir) / "log.npz").is_file():
+        raise AnkleRehabError(f"--execution = {str(execution_dir)!r}: no log.npz there (not an "
+                              "'anklerehab execute --out' folder)")
     if save_file is not None:
         from anklecore.io import check_output_file
         from geometry.attachments import is_package_data

@@ -33,7 +33,7 @@ BONE_COLORS = {"tibia": (176, 160, 130), "fibula": (160, 140, 110), "talus": (20
 BODY_OF_BONE = {"tibia": "shank", "fibula": "shank", "talus": "talus", "foot": "foot", "toes": "foot"}
 LIGAMENT_COLD, LIGAMENT_HOT = np.array([70, 110, 220]), np.array([230, 30, 30])
 MUSCLE_COLD, MUSCLE_HOT = np.array([150, 150, 150]), np.array([200, 120, 0])
-CAMERA = {"position": (-0.26, 0.10, -0.06), "look_at": (0.0, 0.03, 0.03), "up": (0.0, 0.0, -1.0)}
+CAMERA = {"position": (-0.25, 0.16, -0.05), "look_at": (0.0, 0.085, 0.035), "up": (0.0, 0.0, -1.0)}
 
 
 def _quat_wxyz(R: np.ndarray) -> np.ndarray:
