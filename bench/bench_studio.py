@@ -22,6 +22,7 @@ def main() -> None:
     studio = Studio(StudioSession()).start()
     try:
         s = studio.session
+        medians = {}
         for name, index in (("CFL", 0), ("SOL", 0)):
             studio.select(name)
             start = s.points_G0(name)[index]
@@ -34,6 +35,7 @@ def main() -> None:
                 curve_s.append(s.curves(name, pts).seconds)
             drag_s = [studio.drag(index, p) for p in steps]
             studio.release(index, start)
+            medians[name] = statistics.median(curve_s)
             print(f"{name} ({s.path(name).kind}) point {index}, {N_MOVES} moves:")
             print(f"  curves of the element: median {1e3 * statistics.median(curve_s):6.1f} ms, "
                   f"max {1e3 * max(curve_s):6.1f} ms")
@@ -43,7 +45,7 @@ def main() -> None:
         model_with_attachments(s.attachments)
         rebuild = time.perf_counter() - t0
         print(f"baseline, rebuilding the model per move: {1e3 * rebuild:6.0f} ms "
-              f"(ratio rebuild / curves: {rebuild / statistics.median(curve_s):.0f}x)")
+              "(ratio rebuild / curves: " + ", ".join(f"{n} {rebuild / t:.0f}x" for n, t in medians.items()) + ")")
     finally:
         studio.stop()
 
