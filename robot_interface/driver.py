@@ -114,6 +114,11 @@ class Driver(abc.ABC):
     def close(self) -> None:  # noqa: B027  (optional)
         """Release the hardware."""
 
+    def fault(self) -> str | None:
+        """What the robot itself reports as wrong (its own hold or fault while a run is on), or None.
+        The executor turns it into a safe stop (event kind ``robot``)."""
+        return None
+
 
 class SimulatedRobot(Driver):
     """A :class:`Driver` over a plant: ``plant.reset(**reset_kwargs)`` (may return the first
@@ -254,6 +259,9 @@ class FaultInjectingDriver(Driver):
 
     def close(self) -> None:
         self.inner.close()
+
+    def fault(self) -> str | None:
+        return self.inner.fault()
 
 
 class WallClock:

@@ -788,12 +788,14 @@ class _CentreEstimator:
 
 def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDynamics,
             settings: ExecutionSettings = ExecutionSettings(), limits: SafetyLimits | None = None,
-            model=None, monitor=None) -> ExecutionResult:
+            model=None, monitor=None, recorder=None) -> ExecutionResult:
     """Check the plan against the envelope (raises PlanOutsideEnvelope before any motion), then run it.
 
     ``monitor(k, t, theta, tau_int, measurements)``, called every period (theta, tau_int None when the
     controller gave none): a returned plan sample index is where the reference continues from (the
-    assessment's turn back at a measured limit, robot_interface.assessment); not a safety stop."""
+    assessment's turn back at a measured limit, robot_interface.assessment); not a safety stop.
+    ``recorder(row)``, called every period after the command went out: that period's log row (a dict
+    of the log keys), e.g. robot_interface.live_log.LiveLog, which writes it to disk as the run goes."""
     limits = limits or SafetyLimits.from_platform(platform.geometry)
     check_plan_limits(plan, limits, model)
     pd = PlanData.from_plan(plan).repeated(settings.iterations, settings.there_and_back)
@@ -852,6 +854,10 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
             K = mode.stiffness_scale * pd.K[k]
             B = mode.damping_scale * pd.B[k]
             ev = safety.check_sensors(t, m, pd.length_rates[k] if (stop is None and mode.reference == "plan") else None)
+            if ev is None and stop is None:
+                robot_fault = driver.fault()
+                if robot_fault:
+                    ev = safety._event(t, "robot", robot_fault)
             cmd = None
             F_ff = None
             if ev is None and not open_loop:
@@ -896,7 +902,7 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
                 # a transparent mode has no stiffness of its own: hold with the plan's
                 K_stop = np.asarray(K, float) if mode.stiffness_scale > 0 else np.asarray(pd.K[k], float)
                 stop = SafeStop(t, theta_hold, K_stop, settings.ramp_time, settings.hold_fraction, settings.hold_time)
-            if ev is not None and ev.kind in SENSOR_KINDS + ("controller",):
+            if ev is not None and ev.kind in SENSOR_KINDS + ("controller", "robot"):
                 if not open_loop:
                     open_loop = True
                     F_hold = _holding_force(hold_law, platform, stop.theta_hold)
@@ -927,6 +933,8 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
             log["K_diag"].append(np.diag(np.asarray(K, float)).copy())
             log["centre"].append(ctrl.centre.copy())
             log["stopping"].append(stop is not None); log["iteration"].append(it)
+            if recorder is not None:
+                recorder({key: log[key][-1] for key in _LOG_KEYS})
             for key, (name, size) in _SIM_EXTRAS.items():   # simulation truth, never used for control
                 v = m.extras.get(name)
                 sim_log.setdefault(key, []).append(np.asarray(v, float).ravel() if v is not None else None)

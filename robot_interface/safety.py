@@ -15,6 +15,8 @@ Checks (each violation is a :class:`SafetyEvent` with time, kind and reason):
 * ``saturation``   the actuators do not deliver the command (|F_meas - F_cmd| above
                    ``force_error_max`` for ``saturation_time``);
 * ``fk``           the forward kinematics does not reproduce the lengths;
+* ``robot``        the robot reports its own compliant hold or a fault while the run is on
+                   (Driver.fault: e.g. its link watchdog fired); the executor stops open loop;
 * ``tension``      a ligament tension of the executor's estimate (robot_interface.foot_pose) above
                    ``ligament_tension_max`` less the margin that covers the estimate's error.
 

@@ -1,4 +1,6 @@
-"""``anklerehab execute PLAN.json --sim``: run an exported plan on the simulated robot.
+"""``anklerehab execute PLAN.json --sim`` (or ``--robot udp://HOST:PORT``): run an exported plan on
+the simulated robot in this process, or on a robot over the link protocol (robot_interface.network_robot,
+docs/robot_protocol.rst: a controller that speaks it, or the emulator ``anklerehab robot serve --sim``).
 
 Writes plots (PNG) of desired versus measured orientation, interaction moments, actuator forces and
 errors, ligament tensions in the model, the log (``log.npz``) and ``summary.json``; ``--json`` prints
@@ -52,38 +54,80 @@ def sim_strap_settings() -> dict:
 SIM_PLANT_STEP_S = 0.00075
 
 
+#: the execution log written as the run goes (robot_interface.live_log), next to log.npz
+LIVE_LOG = "execution_log.csv"
+
 #: the simulated patient's capability per mode when none is given (0 = relaxed foot)
 DEFAULT_CAPABILITY = {"passive": 0.0, "assisted": 0.5, "active": 1.0, "resistive": 1.0}
+
+
+def make_simulated_plant(platform, model, q0, control_period: float, side: str = "right", capability: float = 0.0,
+                         reference=None, ankle_offset_m=None, inclinometer: bool = True, involuntary=None,
+                         plant_config=None):
+    """The simulated robot's plant: the coupled Exudyn foot + platform plant (robot_interface.plant),
+    at rest at joint angles ``q0``, behind the robot's embedded 0.75 ms MIMO force loop
+    (driver.InnerForceLoopPlant) stepped every ``control_period``; the patient (robot_interface.patient)
+    follows ``reference`` = (t, q, qdot) with ``capability`` (0: relaxed, no reference needed), and the
+    platform carries a 40 Hz inclinometer. ``ankle_offset_m``: the true ankle centre minus the
+    robot's nominal one (a misplaced foot); ``involuntary(t, q, qdot)``: a joint moment the patient
+    cannot help (spasm, N m). The same plant runs in-process (--sim) and in the emulator
+    (``robot serve --sim``)."""
+    from robot_interface.driver import InnerForceLoopPlant
+    from robot_interface.patient import PatientInTheLoop, PatientReference, VoluntaryEffort
+    from robot_interface.plant import CoupledPlant, PlantConfig
+
+    cfg = plant_config or PlantConfig(bushing_stiffness=SIM_STRAP_STIFFNESS, bushing_damping=SIM_STRAP_DAMPING,
+                                      step=SIM_PLANT_STEP_S, side=side)
+    if ankle_offset_m is not None:
+        cfg = cfg.replace(ankle_offset_m=tuple(float(v) for v in ankle_offset_m))
+    plant = CoupledPlant(cfg, model=model)
+    loop = InnerForceLoopPlant(plant, platform, control_period=float(control_period), q0=np.asarray(q0, float))
+    effort = VoluntaryEffort(capability=float(capability))
+    ref = None if effort.relaxed or reference is None else PatientReference(*reference)
+    return PatientInTheLoop(loop, plant, effort, ref, inclinometer_period=0.025 if inclinometer else None,
+                            involuntary=involuntary)
+
+
+def patient_reference(plan: dict, capability: float, iterations: int = 1, there_and_back: bool = False):
+    """The simulated patient's target (t, q, qdot): the executed joint trajectory; None when relaxed."""
+    from robot_interface.executor import executed_joint_trajectory
+
+    return None if float(capability) == 0.0 else executed_joint_trajectory(plan, iterations, there_and_back)
 
 
 def make_simulated_robot(platform, dynamics, plan: dict, model, plant_config=None, capability: float = 0.0,
                          iterations: int = 1, ankle_offset_m=None, inclinometer: bool = True,
                          there_and_back: bool = False, involuntary=None):
-    """The simulated robot: the coupled Exudyn foot + platform plant (robot_interface.plant), started
-    at rest at the plan's first joint angles, behind the robot's embedded 0.75 ms MIMO force loop
-    (driver.InnerForceLoopPlant), stepped at the plan's control period; the patient
-    (robot_interface.patient) follows the executed plan with ``capability`` (0: relaxed), and the
-    platform carries a 40 Hz inclinometer. ``ankle_offset_m``: the true ankle centre minus the
-    robot's nominal one (a misplaced foot); ``involuntary(t, q, qdot)``: a joint moment the patient
-    cannot help (spasm, N m)."""
-    from robot_interface.driver import InnerForceLoopPlant, SimulatedRobot
-    from robot_interface.executor import executed_joint_trajectory
-    from robot_interface.patient import PatientInTheLoop, PatientReference, VoluntaryEffort
-    from robot_interface.plant import CoupledPlant, PlantConfig
+    """The simulated robot in-process (--sim): :func:`make_simulated_plant` started at the plan's
+    first joint angles, stepped at the plan's control period by a SimulatedRobot driver."""
+    from robot_interface.driver import SimulatedRobot
 
     period = float(plan["control_period_s"])
-    q0 = np.asarray(plan["trajectory"]["q_rad"][0], float)
-    cfg = plant_config or PlantConfig(bushing_stiffness=SIM_STRAP_STIFFNESS, bushing_damping=SIM_STRAP_DAMPING,
-                                      step=SIM_PLANT_STEP_S, side=plan.get("side", "right"))
-    if ankle_offset_m is not None:
-        cfg = cfg.replace(ankle_offset_m=tuple(float(v) for v in ankle_offset_m))
-    plant = CoupledPlant(cfg, model=model)
-    loop = InnerForceLoopPlant(plant, platform, control_period=period, q0=q0)
-    effort = VoluntaryEffort(capability=float(capability))
-    ref = None if effort.relaxed else PatientReference(*executed_joint_trajectory(plan, iterations, there_and_back))
-    patient = PatientInTheLoop(loop, plant, effort, ref, inclinometer_period=0.025 if inclinometer else None,
-                               involuntary=involuntary)
+    patient = make_simulated_plant(platform, model, plan["trajectory"]["q_rad"][0], period, plan.get("side", "right"),
+                                   capability, patient_reference(plan, capability, iterations, there_and_back),
+                                   ankle_offset_m, inclinometer, involuntary, plant_config)
     return SimulatedRobot(patient, control_period=period)
+
+
+def network_robot_factory(url: str, **link):
+    """robot_factory for run_execute: the robot at ``url`` (udp://HOST:PORT) over the link protocol
+    (robot_interface.network_robot). An emulator is set up with the same simulated patient and start
+    pose --sim would use (capability, ankle offset, the plan's first joint angles and its executed
+    joint trajectory as the patient's target); a real controller ignores that. ``link``: NetworkRobot
+    keyword arguments (link_timeout, connect_timeout, copies)."""
+    from robot_interface.network_robot import NetworkRobot
+    from robot_interface.protocol import parse_robot_url
+
+    host, port = parse_robot_url(url)
+
+    def make(platform, dynamics, plan, model, capability=0.0, iterations=1, ankle_offset_m=None,
+             there_and_back=False, inclinometer=True):
+        setup = {"capability": float(capability), "ankle_offset_m": ankle_offset_m,
+                 "q0": [float(v) for v in plan["trajectory"]["q_rad"][0]], "inclinometer": inclinometer,
+                 "side": plan.get("side", "right"),
+                 "reference": patient_reference(plan, capability, iterations, there_and_back)}
+        return NetworkRobot(host, port, float(plan["control_period_s"]), sim_setup=setup, **link)
+    return make
 
 
 def _plots(out: Path, log: dict, ligament_names) -> list[str]:
@@ -190,13 +234,15 @@ def _describe(side: dict) -> str:
 def run_execute(plan_path, out_dir, controller="impedance", mode="passive", iterations=1, model=None,
                 robot_factory=None, capability=None, ilic_law="link", estimate_centre=False,
                 ankle_offset_m=None, there_and_back=False, knee_deg=None, model_file=None,
-                allow_model_mismatch=False, key_file=None, allow_unsigned=False) -> dict:
+                allow_model_mismatch=False, key_file=None, allow_unsigned=False, robot_url=None) -> dict:
     """``capability``: the simulated patient's (None: DEFAULT_CAPABILITY of the mode). ``model``
     (default: built from ``knee_deg`` and ``model_file`` for the plan's side) must be the plan's
     (see the module docstring) unless ``allow_model_mismatch``. ``key_file``: the station key
     (default: plans.signing.default_key_path); ``allow_unsigned``: run a plan that cannot be
-    verified with it (see the module docstring)."""
+    verified with it (see the module docstring). ``robot_url``: udp://HOST:PORT of a robot that speaks
+    the link protocol (docs/robot_protocol.rst; None: the in-process simulated robot)."""
     from anklerehab.commands.signing import check_plan_signature
+    from robot_interface.live_log import LiveLog
     from plans.format import read_plan_document, validate_plan
     from robot_interface.platform import default_platform
     from robot_interface.platform_dynamics import PlatformDynamics
@@ -221,16 +267,29 @@ def run_execute(plan_path, out_dir, controller="impedance", mode="passive", iter
                                  estimate_centre=estimate_centre, there_and_back=there_and_back,
                                  **sim_strap_settings())
     cap = DEFAULT_CAPABILITY[mode] if capability is None else capability
-    driver = (robot_factory or make_simulated_robot)(plat, dyn, plan, model, capability=cap, iterations=iterations,
-                                                     ankle_offset_m=ankle_offset_m, there_and_back=there_and_back)
-    res = execute(plan, driver, plat, dyn, settings, model=model)   # refuses before motion if outside
+    if robot_factory is None:
+        robot_factory = make_simulated_robot if robot_url is None else network_robot_factory(robot_url)
+    driver = robot_factory(plat, dyn, plan, model, capability=cap, iterations=iterations,
+                           ankle_offset_m=ankle_offset_m, there_and_back=there_and_back)
+    live = LiveLog(Path(out_dir) / LIVE_LOG)    # on disk as the run goes (a killed executor keeps it)
+    try:
+        res = execute(plan, driver, plat, dyn, settings, model=model, recorder=live)   # refuses before motion if outside
+    finally:
+        live.close()
+        driver.close()
     with output_folder(out_dir) as out:   # removed again if writing the results fails
-        return _write_results(res, out, plan_path, signature, cap, model, model_file, mismatch)
+        return _write_results(res, out, plan_path, signature, cap, model, model_file, mismatch,
+                              link=driver.link_report() if hasattr(driver, "link_report") else None,
+                              live_log=LIVE_LOG if live.rows else None)
 
 
-def _write_results(res, out: Path, plan_path, signature, cap, model, model_file, mismatch) -> dict:
+def _write_results(res, out: Path, plan_path, signature, cap, model, model_file, mismatch, link=None,
+                   live_log=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     summary = res.summary()
+    summary["live_log"] = live_log
+    if link is not None:
+        summary["robot_link"] = link
     summary["plan"] = str(plan_path)
     summary["signature"] = signature
     summary["patient_capability"] = float(cap)
@@ -252,7 +311,10 @@ def register(group) -> None:
 
     @group.command("execute")
     @click.argument("plan", type=click.Path(dir_okay=False))
-    @click.option("--sim", is_flag=True, help="Run on the simulated robot (the only driver available here).")
+    @click.option("--sim", is_flag=True, help="Run on the simulated robot in this process.")
+    @click.option("--robot", "robot_url", default=None, metavar="udp://HOST:PORT",
+                  help="Run on the robot at this address over the link protocol (docs/robot_protocol.rst): a "
+                       "controller that speaks it, or `anklerehab robot serve --sim`.")
     @click.option("--controller", type=click.Choice(CONTROLLERS), default="impedance", show_default=True)
     @click.option("--mode", type=click.Choice(MODES), default="passive", show_default=True)
     @click.option("--iterations", type=int, default=1, show_default=True,
@@ -277,7 +339,7 @@ def register(group) -> None:
                   help="Run a plan that cannot be verified with the station key (unsigned, another station's "
                        "key, no key), with a warning. A plan changed after it was signed is refused regardless.")
     @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
-    def execute_cmd(plan, sim, controller, mode, iterations, capability, ilic_law, there_and_back, estimate_centre,
+    def execute_cmd(plan, sim, robot_url, controller, mode, iterations, capability, ilic_law, there_and_back, estimate_centre,
                     ankle_offset_mm, out_dir, knee_deg, model_file, allow_model_mismatch, key_file, allow_unsigned,
                     as_json):
         """Execute an exported exercise plan (PLAN.json) on the robot.
@@ -286,8 +348,13 @@ def register(group) -> None:
         and inside the robot's envelope; the output folder writable: all checked before any motion.
         The model (--knee, --model: the simulated foot, the ligament tensions) must be the one the
         plan was made with, unless --allow-model-mismatch."""
-        if not sim:
-            raise AnkleRehabError("execute: only the simulated robot is available; pass --sim")
+        if sim == (robot_url is not None):
+            raise AnkleRehabError("execute: pass either --sim (the simulated robot in this process) or "
+                                  "--robot udp://HOST:PORT (a robot over the link protocol)"
+                                  + (", not both" if sim else ""))
+        if robot_url is not None:
+            from robot_interface.protocol import parse_robot_url
+            parse_robot_url(robot_url)
         check_knee(knee_deg)
         if capability is not None and not (np.isfinite(capability) and 0.0 <= capability <= 1.0):
             raise AnkleRehabError(f"--capability = {capability}: allowed [0, 1]")
@@ -304,7 +371,7 @@ def register(group) -> None:
         summary = run_execute(plan, out_dir, controller, mode, iterations, capability=capability, ilic_law=ilic_law,
                               estimate_centre=estimate_centre, ankle_offset_m=offset, there_and_back=there_and_back,
                               knee_deg=knee_deg, model_file=model_file, allow_model_mismatch=allow_model_mismatch,
-                              key_file=key_file, allow_unsigned=allow_unsigned)
+                              key_file=key_file, allow_unsigned=allow_unsigned, robot_url=robot_url)
         if as_json:
             from anklerehab.output import emit_json
             emit_json(summary)

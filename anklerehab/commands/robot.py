@@ -417,4 +417,7 @@ def picture_command(out_file, side):
 
 
 def register(group) -> None:
+    from anklerehab.commands import robot_serve
+
+    robot_serve.register(robot_group)
     group.add_command(robot_group)
