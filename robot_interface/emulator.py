@@ -149,6 +149,7 @@ class RobotEmulator:
         self._applied_seq, self._last_cmd_seq, self._cmd = 0, 0, np.asarray(first["load_cell_forces"], float).copy()
         self._missed, self._hold = 0, None
         self._frozen = False
+        self._last_valid_wall = None
         self._W0 = None
         self.stats = RunStats()
         self._measurement(first)
@@ -259,6 +260,7 @@ class RobotEmulator:
             self.counters["rejected_commands"] += 1
             return
         self._last_cmd_seq = msg.seq
+        self._last_valid_wall = now
         if self.state == P.RobotState.READY:
             self.state = P.RobotState.RUNNING
             self._W0 = now
@@ -335,7 +337,9 @@ class RobotEmulator:
         self._advance(F)
 
     def _report_run(self, event: str, detail) -> None:
+        since = None if self._last_valid_wall is None else self.clock() - self._last_valid_wall
         self.report({"event": event, "detail": detail, "t_s": self.k * self.period, "state": self.state.name.lower(),
+                     "since_last_valid_command_s": since,
                      "counters": dict(self.counters), **self.stats.as_dict()})
 
     # ---- the loop --------------------------------------------------------------------------------------
