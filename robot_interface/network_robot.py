@@ -65,6 +65,7 @@ class NetworkRobot(Driver):
         self._newest: P.Measurement | None = None
         self._arrival = None
         self._last_sent = -float("inf")
+        self._seq_floor = 0
         self._answered = None           # (meas seq, command bytes) of the last command sent
         self._lost = None               # (t of the last sample, wall when declared lost)
         self._started = False
@@ -122,6 +123,9 @@ class NetworkRobot(Driver):
         if not isinstance(msg, P.Measurement):
             return False
         new = self._newest
+        if msg.seq <= self._seq_floor and new is None:
+            self.stats["stale_measurements"] += 1
+            return False
         if new is not None and (msg.seq <= new.seq or msg.stamp_us < new.stamp_us):
             if self._answered is not None and msg.seq == self._answered[0] and msg.seq == new.seq:
                 self._send(self._answered[1], self.copies)     # the robot did not get our answer
@@ -176,6 +180,10 @@ class NetworkRobot(Driver):
                            tuple(s.get("ankle_offset_m") or (0.0, 0.0, 0.0)), tuple(s["q0"]),
                            bool(s.get("inclinometer", True)), s.get("side", "right"), rows.shape[0])
         end = self.clock() + timeout
+        # the set-up starts a new run on the robot's clock (stamps from 0 again): only measurements
+        # with a higher seq than any before it count
+        before = self._newest.seq if self._newest is not None else 0
+        self._seq_floor, self._newest = before, None
         self._request(P.encode(setup), setup.seq, rows.shape[0] == 0, max(1.0, end - self.clock()))
         for i in range(0, rows.shape[0], P.REF_CHUNK):
             seq = self._next("setup")
@@ -183,7 +191,6 @@ class NetworkRobot(Driver):
             chunk = P.SimReference(seq, self._stamp(), i, rows[i:i + P.REF_CHUNK])
             self._request(P.encode(chunk), seq, last, max(1.0, end - self.clock()))
         # the set-up's first measurement (a new seq, READY): the emulator sends it right after READY
-        before = self._newest.seq if self._newest is not None else 0
         end = self.clock() + self.connect_timeout
         while self.clock() < end and (self._newest is None or self._newest.seq <= before
                                       or self._newest.state != P.RobotState.READY):
