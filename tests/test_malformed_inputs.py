@@ -145,8 +145,19 @@ def cases() -> list[tuple[list[str], str]]:
     add((["robot", "picture", "--out", "{new}/model"], "suffix"))
     c += _file_outputs(["robot", "picture"], ".png")
     add((["robot", "picture", "--side", "up", "--out", "{new}/m.png"], "--side"))
+    # robot serve (the emulator: refused before it builds or binds anything)
+    add((["robot", "serve"], "--sim"))
+    for opt, v in (("--port", "70000"), ("--port", "x"), ("--port", "-1"), ("--bind", "8.8.8.8.8"),
+                   ("--bind", "localhost"), ("--knee", "nan"), ("--command-timeout", "0"),
+                   ("--command-timeout", "nan"), ("--duration", "0"), ("--duration", "inf")):
+        add((["robot", "serve", "--sim", opt, v], opt))
+    c += [(["robot", "serve", "--sim", "--patient", p], p.strip("{}")) for p in (MISSING, NOT_UTF8, CORRUPT_YAML)]
     # execute
     e_ok = ["execute", CORRUPT_JSON, "--sim", "--out", "{new}/ex"]
+    for v in ("tcp://127.0.0.1:5", "udp://127.0.0.1", "udp://127.0.0.1:0", "udp://127.0.0.1:99999", "udp://:5",
+              "127.0.0.1:5"):
+        add((["execute", CORRUPT_JSON, "--robot", v, "--out", "{new}/ex"], "--robot"))
+    add((["execute", CORRUPT_JSON, "--sim", "--robot", "udp://127.0.0.1:5", "--out", "{new}/ex"], "not both"))
     add((["execute", CORRUPT_JSON, "--out", "{new}/ex"], "--sim"))
     for opt, v in (("--capability", "nan"), ("--capability", "2"), ("--iterations", "0"), ("--iterations", "1000"),
                    ("--ankle-offset-mm", "nan,0,0"), ("--ankle-offset-mm", "1,2"), ("--ankle-offset-mm", "100,0,0"),
