@@ -3,10 +3,10 @@ robot controller, or the emulator behind it (``robot_interface.emulator``). docs
 is the specification; this module is its one implementation (encode and decode of every message).
 
 Every datagram: a 16-byte header, a payload whose layout is fixed by the message type, and a CRC32
-trailer, all **little-endian** (``struct`` format ``<``), no padding:
+trailer, all **little-endian** (``struct`` format ``<``), no padding::
 
-    header  magic "AR" (2 bytes) | version u8 (=1) | type u8 | seq u32 | stamp_us i64
-    payload (per type, below)
+    header  magic "AR" (2 bytes), version u8 (=1), type u8, seq u32, stamp_us i64
+    payload (per type)
     trailer crc32 u32 = zlib.crc32(header + payload)   (IEEE 802.3 polynomial)
 
 ``seq`` counts the sender's datagrams of that type from 1 (copies of one message share it);
@@ -106,7 +106,7 @@ class Measurement:
     flags: int
     cmd_seq: int                 # the command applied over the period that ended at this sample (0: none)
     overruns: int                # periods the robot released late (it could not keep real time)
-    cmd_latency_us: int          # robot clock of wall time: release of the measurement the applied command answered -> its arrival (-1: none)
+    cmd_latency_us: int          # robot wall time from releasing the measurement the applied command answered to its arrival (-1: none)
     lengths: np.ndarray          # m
     forces: np.ndarray           # N, compression positive
     inclinometer: np.ndarray     # rad (pitch, roll ZXY); NaN unless FLAG_INCLINOMETER_NEW
