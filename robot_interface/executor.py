@@ -819,6 +819,7 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
     F_hold = None
     completed = False
     iterations = settings.iterations
+    robot_fault_of = getattr(driver, "fault", None)     # Driver.fault; a duck-typed driver may have none
     t0 = driver.now()
     m0 = driver.read_sensors()
     theta_start = platform.forward_kinematics(m0.lengths, theta0=pd.theta[0], residual_tol=1e-3)
@@ -854,8 +855,8 @@ def execute(plan: dict, driver: Driver, platform: Platform, dynamics: PlatformDy
             K = mode.stiffness_scale * pd.K[k]
             B = mode.damping_scale * pd.B[k]
             ev = safety.check_sensors(t, m, pd.length_rates[k] if (stop is None and mode.reference == "plan") else None)
-            if ev is None and stop is None:
-                robot_fault = driver.fault()
+            if ev is None and stop is None and robot_fault_of is not None:
+                robot_fault = robot_fault_of()
                 if robot_fault:
                     ev = safety._event(t, "robot", robot_fault)
             cmd = None

@@ -276,7 +276,8 @@ def run_execute(plan_path, out_dir, controller="impedance", mode="passive", iter
         res = execute(plan, driver, plat, dyn, settings, model=model, recorder=live)   # refuses before motion if outside
     finally:
         live.close()
-        driver.close()
+        if hasattr(driver, "close"):
+            driver.close()     # a network robot gets its STOP: the orderly end is its compliant hold
     with output_folder(out_dir) as out:   # removed again if writing the results fails
         return _write_results(res, out, plan_path, signature, cap, model, model_file, mismatch,
                               link=driver.link_report() if hasattr(driver, "link_report") else None,
