@@ -102,3 +102,47 @@ def record_row(name: str, data: dict) -> None:
     if path:
         with open(path, "a", encoding="utf-8") as fh:
             fh.write(json.dumps({"fault": name, **data}) + "\n")
+
+
+def _ms(x) -> str:
+    return "-" if x is None else f"{1e3 * float(x):.0f} ms"
+
+
+def fault_table(rows: list[dict]) -> str:
+    """The fault table of docs/robot_protocol.rst (rst list-table) from recorded rows."""
+    out = [".. list-table::", "   :header-rows: 1", "", "   * - fault (test)", "     - outcome",
+           "     - measured (wall time from the robot's last answer; robot: from its last valid command)"]
+    for r in rows:
+        bits = []
+        if "safe_stop_after_s" in r:
+            bits.append(f"link lost after {_ms(r['link_lost_after_s'])}, safe stop ({r['first_event']}) after "
+                        f"{_ms(r['safe_stop_after_s'])}, ramp done after {_ms(r['ramp_done_after_s'])}")
+        if r.get("robot_hold_after_s") is not None:
+            bits.append(f"robot in its hold after {_ms(r['robot_hold_after_s'])}")
+        if "refused_after_s" in r:
+            bits.append(f"refused after {r['refused_after_s']:.1f} s (connect timeout 2 s)")
+        if "log_missing_robot_time_s" in r:
+            bits.append(f"{r['log_rows']} log rows on disk, {_ms(r['log_missing_robot_time_s'])} of robot time missing")
+        if "robot_missed_periods" in r:
+            c, h = r["robot_counters"], r["host"]
+            bits.append(f"robot: {r['robot_missed_periods']} periods without a valid command, "
+                        f"{c['crc_or_malformed']} invalid / {c['stale_commands']} stale / {c['duplicate_commands']} "
+                        f"duplicate datagrams dropped; host: {h['invalid_datagrams']} invalid / "
+                        f"{h['stale_measurements']} stale dropped, {h['resent_commands']} commands re-sent")
+        if "sim_rms_error_deg" in r:
+            a, b = r["rms_error_deg"], r["sim_rms_error_deg"]
+            bits.append("RMS error link / --sim: " + ", ".join(f"{k} {a[k]:.3f} / {b[k]:.3f} deg" for k in "xyz")
+                        + f"; {r['robot_overruns']} of {r['ticks']} periods released late")
+        p = r.get("proxy")
+        if p:
+            n = {k: p["up"][k] + p["down"][k] for k in ("lost", "corrupted", "duplicated", "reordered", "silenced")}
+            shown = ", ".join(f"{v} {k}" for k, v in n.items() if v)
+            if shown:
+                bits.append(f"proxy: {shown}")
+        out += [f"   * - {r['fault']}", f"     - {r['outcome']}", f"     - {'; '.join(bits) or '-'}"]
+    return "\n".join(out) + "\n"
+
+
+if __name__ == "__main__":
+    rows = [json.loads(line) for line in Path(sys.argv[1]).read_text().splitlines() if line.strip()]
+    print(fault_table(rows))
