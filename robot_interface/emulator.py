@@ -18,8 +18,9 @@ and the host are fast enough; a late release is an *overrun*, counted in every m
 flagged FLAG_PACED). A period "without a valid command" is one whose command did not arrive within
 ``command_timeout`` of wall time (or was invalid: stale, duplicate, non-finite, over the force
 limit); the plant then steps with the last command; ``WATCHDOG_PERIODS`` of them in a row -> the
-compliant hold. While it waits, the measurement is sent again every ``retransmit`` (a lost
-measurement or a lost command costs one retransmit interval, not the watchdog).
+compliant hold. While it waits, the measurement is sent again every ``retransmit`` (15 ms, or 1.5 x
+the last round trip when that is longer, at most a third of the command timeout): a lost
+measurement or a lost command costs one retransmit interval, not the watchdog.
 
 The compliant hold: from the last applied force, a cosine blend over ``HOLD_RAMP_S`` to the
 robot's own impedance law about the pose where the hold began (the thesis gains K = 10 N m/rad,
@@ -342,6 +343,12 @@ class RobotEmulator:
                      "since_last_valid_command_s": since,
                      "counters": dict(self.counters), **self.stats.as_dict()})
 
+    def _retransmit_interval(self) -> float:
+        """``retransmit``, or 1.5 x the last round trip when that is longer (a slow link is not
+        flooded), at most a third of the command timeout (a lost datagram is repaired in time)."""
+        rt = 0.0 if self._latency_us is None else 1.5e-6 * self._latency_us
+        return min(max(self.retransmit, rt), self.command_timeout / 3.0)
+
     # ---- the loop --------------------------------------------------------------------------------------
     def serve(self, until: Callable[[], bool] = lambda: False, poll: float = 0.1) -> None:
         """Serve until ``until()`` is true (checked at least every ``poll`` s)."""
@@ -350,7 +357,7 @@ class RobotEmulator:
             running = self.state == P.RobotState.RUNNING
             waits = [poll]
             if self.host is not None and now - self._host_seen < HOST_TIMEOUT_S and not self._frozen:
-                waits.append(self._last_sent + self.retransmit - now)
+                waits.append(self._last_sent + self._retransmit_interval() - now)
             if running:
                 waits.append(self._released_at + self.command_timeout - now)
             holding = self.state == P.RobotState.COMPLIANT_HOLD and not self._frozen
@@ -379,7 +386,7 @@ class RobotEmulator:
                 self._hold_step()
                 continue
             if (self.host is not None and now - self._host_seen < HOST_TIMEOUT_S and not self._frozen
-                    and now - self._last_sent >= self.retransmit):
+                    and now - self._last_sent >= self._retransmit_interval()):
                 self._send(self._meas_bytes)
                 self._last_sent = now
 
