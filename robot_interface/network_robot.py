@@ -25,6 +25,7 @@ a lossy link rarely starves the robot's 3-period watchdog.
 from __future__ import annotations
 
 import errno
+import logging
 import socket
 import time
 
@@ -33,6 +34,8 @@ import numpy as np
 from anklecore.errors import AnkleRehabError
 from robot_interface import protocol as P
 from robot_interface.driver import Driver, Measurements
+
+log = logging.getLogger(__name__)
 
 LINK_TIMEOUT_S = 0.5
 CONNECT_TIMEOUT_S = 5.0
@@ -77,6 +80,9 @@ class NetworkRobot(Driver):
             self._connect(connect_timeout)
             if sim_setup is not None and self.simulated:
                 self._setup(sim_setup, setup_timeout)
+            elif sim_setup is not None:
+                log.warning("robot %s is not the emulator: the simulated patient's options (capability, ankle "
+                            "offset) are not used; the run starts from where the robot is", self.url)
             if self._newest.state != P.RobotState.READY:
                 raise AnkleRehabError(f"robot {self.url}: is {self._newest.state.name.lower()} "
                                       f"({self._newest.hold_reason.name.lower()}), not ready; nothing was sent")
