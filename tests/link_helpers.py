@@ -125,7 +125,7 @@ def fault_table(rows: list[dict]) -> str:
             bits.append(f"{r['log_rows']} log rows on disk, {_ms(r['log_missing_robot_time_s'])} of robot time missing")
         if "robot_missed_periods" in r:
             c, h = r["robot_counters"], r["host"]
-            bits.append(f"robot: {r['robot_missed_periods']} periods without a valid command, "
+            bits.append(f"robot: {r['robot_missed_periods']} period(s) without a valid command, "
                         f"{c['crc_or_malformed']} invalid / {c['stale_commands']} stale / {c['duplicate_commands']} "
                         f"duplicate datagrams dropped; host: {h['invalid_datagrams']} invalid / "
                         f"{h['stale_measurements']} stale dropped, {h['resent_commands']} commands re-sent")
