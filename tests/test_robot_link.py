@@ -34,6 +34,9 @@ SENSOR_TIMEOUT = SafetyLimits().sensor_timeout
 PERIOD = 0.003
 #: the executor's stated bound (wall) from the robot's last answer to the start of its safe stop
 STOP_BOUND_S = LINK_TIMEOUT + SENSOR_TIMEOUT + 2 * PERIOD
+#: the robot's (wall): WATCHDOG_PERIODS periods of at most its command timeout plus its own step
+#: each (a plant step is 15-60 ms on the loaded 2-core machine; 0.25 s allowed)
+ROBOT_HOLD_BOUND_S = P.WATCHDOG_PERIODS * (0.25 + 0.25)
 
 
 # ---- the protocol ---------------------------------------------------------------------------------
@@ -192,6 +195,8 @@ def _stopped_on_a_lost_link(name, s, hold, stats, out):
         assert times["link_lost_after_s"] <= LINK_TIMEOUT + 0.05
         assert times["safe_stop_after_s"] <= STOP_BOUND_S + 0.05
     assert hold["detail"] in ("watchdog", "stop_request")
+    if hold["detail"] == "watchdog":
+        assert hold["since_last_valid_command_s"] <= ROBOT_HOLD_BOUND_S
     record_row(name, {"outcome": f"safe stop ({s['safety_events'][0]['kind']}), robot hold ({hold['detail']})",
                       **times, "robot_hold_after_s": hold["since_last_valid_command_s"],
                       "robot_hold_at_t_s": hold["t_s"], "proxy": stats})
@@ -286,6 +291,7 @@ def test_the_executor_killed_mid_plan_leaves_its_log_and_the_robot_holds(plan_pa
             proc.kill()
     hold = emulator.wait_for("hold", 120.0)
     assert hold["detail"] == "watchdog"                       # the robot held on its own
+    assert hold["since_last_valid_command_s"] <= ROBOT_HOLD_BOUND_S
     assert hold["max_abs_command_N"] <= SafetyLimits.from_platform(
         __import__("robot_interface.platform", fromlist=["x"]).default_platform().geometry).force_max
     rows = read_live_log(live)
