@@ -4,7 +4,8 @@
 the host talks to it as if it were the robot. Each datagram, per direction, may be lost, delayed,
 held back and released after the next one (reordered), sent twice (duplicated) or have a byte
 flipped (corrupted); ``robot_silent_after``: from that many robot datagrams on, nothing the robot
-sends reaches the host (a robot that went silent). Random choices come from a seeded generator.
+sends reaches the host (a robot that went silent); ``host_silent_after``: the same for the host's
+datagrams (the commands stop reaching the robot). Random choices come from a seeded generator.
 Loopback only; the thread stops with :meth:`close` or after ``max_lifetime`` s.
 """
 from __future__ import annotations
@@ -28,6 +29,7 @@ class LinkFaults:
     duplicate: float = 0.0            # probability a datagram is sent twice
     corrupt: float = 0.0              # probability one byte of a datagram is flipped
     robot_silent_after: int | None = None
+    host_silent_after: int | None = None      # from that many host datagrams on, none reaches the robot
     seed: int = 0
 
 
@@ -48,6 +50,7 @@ class LinkFaultProxy:
         self._tie = itertools.count()
         self._held = {"up": None, "down": None}
         self.robot_datagrams = 0
+        self.host_datagrams = 0
         self.stats = {d: {"in": 0, "lost": 0, "corrupted": 0, "duplicated": 0, "reordered": 0, "silenced": 0}
                       for d in ("up", "down")}
         self._stop = threading.Event()
@@ -77,6 +80,11 @@ class LinkFaultProxy:
         if direction == "down":
             self.robot_datagrams += 1
             if f.robot_silent_after is not None and self.robot_datagrams > f.robot_silent_after:
+                st["silenced"] += 1
+                return
+        else:
+            self.host_datagrams += 1
+            if f.host_silent_after is not None and self.host_datagrams > f.host_silent_after:
                 st["silenced"] += 1
                 return
         if rng.random() < f.loss:

@@ -224,6 +224,20 @@ def test_a_robot_that_goes_silent_mid_plan(plan_path, emulator, tmp_path, model)
     _stopped_on_a_lost_link("robot silent mid-plan", s, hold, stats, tmp_path)
 
 
+def test_commands_that_stop_reaching_the_robot(plan_path, emulator, tmp_path, model):
+    """The robot's watchdog holds on its own; its measurements say so and the executor stops (event
+    kind ``robot``) while the link from the robot is still up (it goes quiet later, when the robot
+    rests in its hold)."""
+    s, hold, stats = _run(plan_path, emulator, tmp_path, model, LinkFaults(host_silent_after=400))
+    check_safety(s, tmp_path, hold)
+    assert hold["detail"] == "watchdog" and hold["since_last_valid_command_s"] <= ROBOT_HOLD_BOUND_S
+    assert s["stopped"] and s["safety_events"][0]["kind"] == "robot"
+    assert "compliant_hold (watchdog)" in s["safety_events"][0]["reason"]
+    record_row("commands stop reaching the robot mid-plan", {
+        "outcome": "robot hold (watchdog), reported: safe stop (robot)",
+        "robot_hold_after_s": hold["since_last_valid_command_s"], "proxy": stats})
+
+
 def test_a_silent_robot_is_refused_before_any_motion(plan_path, emulator, tmp_path, model):
     proxy = LinkFaultProxy(emulator.address, LinkFaults(robot_silent_after=0))
     t0 = time.monotonic()
