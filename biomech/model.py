@@ -205,6 +205,7 @@ class AnkleModel:
     f_rhs_passive: ca.Function = field(default=None, repr=False)
     f_wrench_map: ca.Function = field(default=None, repr=False)  # q -> G (2x6): Q_ext = G w, w = [F; M at x_E]  # (x=[q, qd, delta2], w_ext, p) -> (x_dot, f_lig, f_mus)
     f_static_given_f_mus: ca.Function = field(default=None, repr=False)  # (q, p, f_mus) -> f_static's outputs
+    f_ligament_laws: ca.Function = field(default=None, repr=False)  # (L, L_dot, delta2, p) -> (f_lig, delta2_dot)
     parameters: ParameterTable = field(default=None, repr=False)  # names, values, units, sources
     data_hash: str = field(default="", init=False, compare=False)
     # with_ligament_smoothing's variants of this model by width, built once (a memo, not model data)
@@ -724,19 +725,27 @@ def _build_functions(axes, lig_paths, mus_paths, table: ParameterTable, lam1, ta
     x = ca.vertcat(q, qd, delta2, l_ce)
     Ldot_lig = ca.mtimes(J_lig, qd)
     Ldot_mus = ca.mtimes(J_mus, qd)
-    f_lig, delta2_dot = [], []
+    # The ligaments' laws (5.4)-(5.6) as functions of their own path lengths and rates: one definition
+    # for the foot's dynamics below and for a state integrated along a recorded motion (biomech.relaxation).
+    L_s, Ldot_s = SX.sym("L_lig", n_lig), SX.sym("L_dot_lig", n_lig)
+    f_lig_s, delta2_dot_s = [], []
     for k in range(n_lig):
         l0, A, B = lig_p[k]
         lam = float(lam1[k])
         c2 = ligament.c2_from_relaxation_time(float(tau[k]), l0, A, B, lam, constants.relaxation_reference_strain)
-        delta1 = L_lig[k] - l0
+        delta1 = L_s[k] - l0
         if dissipative:
-            f_lig.append(ligament.viscoelastic_force(delta1, delta2[k], l0, A, B, lam, F_thres=F_cap, smoothing=smoothing))
-            delta2_dot.append(ligament.delta2_rate(Ldot_lig[k], delta2[k], l0, A, B, lam, c2, F_thres=F_cap,
-                                                   smoothing=smoothing))
+            f_lig_s.append(ligament.viscoelastic_force(delta1, delta2[k], l0, A, B, lam, F_thres=F_cap, smoothing=smoothing))
+            delta2_dot_s.append(ligament.delta2_rate(Ldot_s[k], delta2[k], l0, A, B, lam, c2, F_thres=F_cap,
+                                                     smoothing=smoothing))
         else:
-            f_lig.append(ligament.elastic_force(delta1 / l0, A, B, F_thres=F_cap, smoothing=smoothing))
-            delta2_dot.append(SX(0))
+            f_lig_s.append(ligament.elastic_force(delta1 / l0, A, B, F_thres=F_cap, smoothing=smoothing))
+            delta2_dot_s.append(SX(0))
+    f_ligament_laws = ca.Function(
+        "ligament_laws", [L_s, Ldot_s, delta2, p],
+        [ca.vertcat(*f_lig_s) if n_lig else SX(0, 1), ca.vertcat(*delta2_dot_s) if n_lig else SX(0, 1)],
+        ["L", "L_dot", "delta2", "p"], ["f_lig", "delta2_dot"])
+    f_lig, delta2_dot = f_ligament_laws(L_lig, Ldot_lig, delta2, p)   # SX call: inlined
     f_mus, lce_dot = [], []
     for m in range(n_mus):
         F_max, l_ts, l_opt, penn = mus_p[m]
@@ -747,9 +756,7 @@ def _build_functions(axes, lig_paths, mus_paths, table: ParameterTable, lam1, ta
         else:
             f_mus.append(SX(0))
             lce_dot.append(SX(0))
-    f_lig = ca.vertcat(*f_lig) if n_lig else SX(0, 1)
     f_mus = ca.vertcat(*f_mus) if n_mus else SX(0, 1)
-    delta2_dot = ca.vertcat(*delta2_dot) if n_lig else SX(0, 1)
     lce_dot = ca.vertcat(*lce_dot) if n_mus else SX(0, 1)
 
     # Lagrangian mass matrix and velocity terms of the foot (equal to the projected (5.32)/(5.33)).
@@ -785,7 +792,7 @@ def _build_functions(axes, lig_paths, mus_paths, table: ParameterTable, lam1, ta
         f_lengths=f_lengths, f_moment_arms=f_moment_arms, f_static=f_static, f_foot_rotation=f_foot_rotation,
         f_interaction_point=f_interaction_point, f_rhs=f_rhs, f_element_forces=f_element_forces,
         f_stiffness=f_stiffness, f_mass_matrix=f_mass_matrix, f_energy=f_energy, f_static_lce=f_static_lce,
-        f_static_given_f_mus=f_static_given_f_mus,
+        f_static_given_f_mus=f_static_given_f_mus, f_ligament_laws=f_ligament_laws,
     )
 
 

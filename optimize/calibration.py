@@ -24,6 +24,14 @@ relative standard deviation from F alone, sqrt(diag(F^+)), is below ``IDENTIFIAB
 (F^+ drops eigen-directions with eigenvalue below 1e-12 of the largest: those carry no data).
 A ligament that stays slack over the whole assessed range has no effect on any Q_i and is reported
 not identifiable.
+
+The tissue's memory (``PoseHistory``): a hold of about a second is not long enough for a stretched
+ligament to relax to its steady state (the relaxation time of (5.6) is ~1 s), so a hold measures
+more than f_static. Given the whole recorded pose history, Q_int(q_i, p) is replaced by the model's
+moment with every ligament's viscoelastic state integrated along the recording
+(biomech.relaxation, the model's own state equation), averaged over the hold's settled samples as
+the measurement is; the state then depends on p too and is differentiated with it. Without the
+history the steady state is used (the data of a long-hold protocol, or points without a recording).
 """
 from __future__ import annotations
 
@@ -109,10 +117,51 @@ class CalibrationResult:
         }
 
 
-class CalibrationProblem:
-    """The residual of the quasi-static points as casadi expressions of the relative deviations x."""
+#: block length (s) of the resampled pose history: well below the ligaments' ~1 s relaxation time
+#: (tension within 0.03 N of a 3 ms integration on the simulated robot, tests/test_relaxation.py)
+HISTORY_STEP_S = 0.015
+#: the fixed point of the relaxation's moment (CalibrationProblem.solve): its last change (N m), at most
+#: this many solves
+CORRECTION_TOL_NM = 1e-3
+CORRECTION_MAX_UPDATES = 6
 
-    def __init__(self, model, q, Q_meas, parameters):
+
+@dataclass(frozen=True)
+class PoseHistory:
+    """A recording resampled for the calibration: block times ``t`` (s), block mean poses ``q``
+    (n x 2 rad), and per quasi-static point the blocks its settled samples fall in, with weights
+    (the fraction of the point's samples in each block)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    point_blocks: tuple
+    point_weights: tuple
+
+    @classmethod
+    def from_recording(cls, t, q, hold, step: float = HISTORY_STEP_S) -> "PoseHistory":
+        """From every sample of an assessment (t, estimated q, hold index: -1 while moving); the points
+        are the holds in increasing index (robot_interface.assessment.quasi_static_points)."""
+        from biomech.relaxation import resample_history
+
+        hold = np.asarray(hold).ravel()
+        t = np.asarray(t, float).ravel()
+        if t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
+            raise AnkleRehabError("calibration history: sample times must be finite and increasing")
+        t_b, q_b, block = resample_history(t, q, step)
+        blocks, weights = [], []
+        for h in np.unique(hold[hold >= 0]):
+            b, counts = np.unique(block[hold == h], return_counts=True)
+            blocks.append(b)
+            weights.append(counts / counts.sum())
+        return cls(t_b, q_b, tuple(blocks), tuple(weights))
+
+
+class CalibrationProblem:
+    """The residual of the quasi-static points as casadi expressions of the relative deviations x;
+    ``history`` (a PoseHistory of the same points): the model's moments with the ligaments'
+    viscoelastic state along the recording, else their steady state."""
+
+    def __init__(self, model, q, Q_meas, parameters, history: PoseHistory | None = None):
         q = np.asarray(q, float).reshape(-1, 2)
         Q_meas = np.asarray(Q_meas, float).reshape(-1, 2)
         if q.shape[0] != Q_meas.shape[0] or q.shape[0] == 0:
@@ -132,7 +181,12 @@ class CalibrationProblem:
         scale[self.index, np.arange(n)] = self.default
         # Q_int at one pose as an SX function of x only (the model's f_static inlined with p = p0 + S x,
         # so derivatives are taken with respect to the n fitted entries, not the whole p), mapped over the poses
+        if history is not None and len(history.point_blocks) != k:
+            raise AnkleRehabError(f"calibration: the history has {len(history.point_blocks)} holds, the data {k} points")
+        self.history = history
         x = ca.SX.sym("x", n)
+        c = ca.SX.sym("c", 2 * k)       # the relaxation's moment at the holds (N m), fixed during a solve
+        self._scale = scale
 
         def residual(m):
             qs, xs = ca.SX.sym("q", 2), ca.SX.sym("x", n)
@@ -147,11 +201,59 @@ class CalibrationProblem:
             W[2 * i:2 * i + 2, 2 * i:2 * i + 2] = np.linalg.inv(np.linalg.cholesky(C))
         self.whitening = W
         self.x = x
-        self.r = ca.mtimes(ca.DM(W), residual(model.with_ligament_smoothing(FIT_SMOOTHING)))   # the NLP's
-        r = residual(model)                                                                     # the exact law's
+        self.c = c
+        smooth = model.with_ligament_smoothing(FIT_SMOOTHING)
+        r_nlp, r = residual(smooth) + c, residual(model) + c            # the NLP's, the exact law's
+        self.r = ca.mtimes(ca.DM(W), r_nlp)
         rw = ca.mtimes(ca.DM(W), r)
-        self.f_residual = ca.Function("calibration_residual", [x], [r, rw, ca.jacobian(rw, x)], ["x"],
+        self.f_residual = ca.Function("calibration_residual", [x, c], [r, rw, ca.jacobian(rw, x)], ["x", "c"],
                                       ["r", "r_whitened", "J"])
+        self.f_correction = None if history is None else self._relaxation_correction(smooth, history)
+
+    def correction(self, x) -> np.ndarray:
+        """The relaxation's moment at the holds (2k, N m) at deviations x; zeros without a history."""
+        if self.f_correction is None:
+            return np.zeros(2 * self.q.shape[0])
+        return np.asarray(self.f_correction(np.asarray(x, float))).ravel()
+
+    def _relaxation_correction(self, smooth, history: PoseHistory):
+        """The moment of the ligaments' excess over their steady state at the holds (module
+        docstring), averaged over each hold's blocks as the measurement is: R(q_b)^T excess_b, an
+        expression of x (the smoothed law's, like the NLP's). The path lengths and moment arms are
+        the defaults': the fitted rest lengths and stiffnesses do not move the paths. Returns the
+        casadi Function x -> correction (2k)."""
+        from anklecore.compiled import compiled_function
+        from biomech.relaxation import CHUNK_STEPS, relaxation_excess_chunk
+
+        m, n_lig = self.model, self.model.n_lig
+        nb = history.t.size
+        n_pad = -(-nb // CHUNK_STEPS) * CHUNK_STEPS      # padded with the last pose: nothing before changes
+        q_b = np.vstack([history.q, np.repeat(history.q[-1:], n_pad - nb, axis=0)])
+        h = np.diff(history.t, prepend=history.t[0] - (history.t[1] - history.t[0]))
+        h = np.r_[h, np.full(n_pad - nb, h[-1])]
+        P0 = np.repeat(self.p0[:, None], n_pad, axis=1)
+        L = np.asarray(m.f_lengths.map(n_pad)(q_b.T, P0)[0])
+        L_prev = np.hstack([L[:, :1], L[:, :-1]])
+        xs = ca.SX.sym("x", self.x.size1())
+        p_of_x = ca.Function("p_of_x", [xs], [ca.DM(self.p0) + ca.mtimes(ca.DM(self._scale), xs)])
+        chunk = compiled_function(relaxation_excess_chunk(smooth, p_of_x))
+        x = ca.MX.sym("x", self.x.size1())
+        d2, pieces = ca.DM.zeros(n_lig), []
+        for c in range(0, n_pad, CHUNK_STEPS):
+            part = slice(c, c + CHUNK_STEPS)
+            d2, e = chunk(ca.DM(L_prev[:, part]), ca.DM(L[:, part]), ca.DM(h[part]).T, d2, x)
+            pieces.append(e)
+        E = ca.horzcat(*pieces)                                            # n_lig x n_pad, MX
+        at = np.concatenate(history.point_blocks)
+        R = np.asarray(m.f_moment_arms.map(at.size)(q_b[at].T, P0[:, :at.size])[0]).reshape(n_lig, at.size, 2)
+        # rows: the 2 k residuals; columns: vec(E[:, at]) (column-major: ligament fastest)
+        Mmap = np.zeros((2 * len(history.point_blocks), n_lig * at.size))
+        col = 0
+        for i, w in enumerate(history.point_weights):
+            for wb in w:
+                Mmap[2 * i:2 * i + 2, col * n_lig:(col + 1) * n_lig] = wb * R[:, col, :].T
+                col += 1
+        return ca.Function("relaxation_correction", [x], [ca.mtimes(ca.DM(Mmap), ca.vec(E[:, [int(b) for b in at]]))])
 
     def p_of(self, x) -> np.ndarray:
         p = self.p0.copy()
@@ -159,8 +261,12 @@ class CalibrationProblem:
         return p
 
     def solve(self, x0=None, max_iter: int = 200) -> CalibrationResult:
+        """Ipopt on the MAP problem. With a history, the relaxation's moment c(x) (a few per cent of
+        the moments, weakly dependent on x) is held fixed during a solve and updated from its
+        solution, until it changes by less than ``CORRECTION_TOL_NM`` (a fixed point: the returned
+        x fits the data with the relaxation at x itself; the statistics take c as given)."""
         n = len(self.names)
-        x, r = self.x, self.r
+        x, r, c = self.x, self.r, self.c
         f = 0.5 * ca.sumsqr(r) + 0.5 * ca.sumsqr(x / ca.DM(self.prior))
         # rest lengths and stiffnesses stay physical: within +-50 % (rest lengths), x > -0.9
         lbx = np.where([parameter_kind(nm) == "rest_length_m" for nm in self.names], -0.5, -0.9)
@@ -168,10 +274,10 @@ class CalibrationProblem:
         # Hessian: the Gauss-Newton one of the exact residual Jacobian (positive definite with the
         # prior); the ligament law's slack/taut switch makes the second-derivative term jump
         J = ca.jacobian(r, x)
-        lam_f, lam_g, pp = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", 0), ca.SX.sym("p", 0)
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", 0)
         H = lam_f * (ca.mtimes(J.T, J) + ca.diag(ca.DM(1.0 / self.prior ** 2)))
-        hess = ca.Function("hess_lag", [x, pp, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-        solver = ca.nlpsol("calibration", "ipopt", {"x": x, "f": f},
+        hess = ca.Function("hess_lag", [x, c, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        solver = ca.nlpsol("calibration", "ipopt", {"x": x, "p": c, "f": f},
                            {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "hess_lag": hess,
                             "ipopt.max_iter": int(max_iter), "ipopt.tol": 1e-9,
                             # a pose where a ligament sits at its slack/taut kink stalls the line search
@@ -179,15 +285,27 @@ class CalibrationProblem:
                             "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 3,
                             "ipopt.acceptable_obj_change_tol": 1e-9})
         t0 = time.perf_counter()
-        sol = solver(x0=np.zeros(n) if x0 is None else x0, lbx=lbx, ubx=ubx)
+        xs = np.zeros(n) if x0 is None else np.asarray(x0, float)
+        corr, iterations = self.correction(xs), 0
+        for _ in range(CORRECTION_MAX_UPDATES):
+            sol = solver(x0=xs, p=corr, lbx=lbx, ubx=ubx)
+            stats = solver.stats()
+            iterations += int(stats.get("iter_count", 0))
+            if stats.get("return_status") not in SOLVED:
+                raise SolverError(f"calibration: Ipopt did not converge ({stats.get('return_status')})")
+            xs = np.asarray(sol["x"]).ravel()
+            new = self.correction(xs)
+            change, corr = float(np.max(np.abs(new - corr), initial=0.0)), new
+            if change < CORRECTION_TOL_NM:
+                break
+        else:
+            raise SolverError(f"calibration: the ligaments' relaxation moment did not settle in {CORRECTION_MAX_UPDATES} "
+                              f"solves (last change {change:.3g} N m): the recording's holds and motion do not fit "
+                              "one tissue; if its holds were at steady state, calibrate with --steady-state")
         elapsed = time.perf_counter() - t0
-        stats = solver.stats()
-        if stats.get("return_status") not in SOLVED:
-            raise SolverError(f"calibration: Ipopt did not converge ({stats.get('return_status')})")
-        xs = np.asarray(sol["x"]).ravel()
-        res, res_w, J = (np.asarray(v) for v in self.f_residual(xs))
+        res, res_w, J = (np.asarray(v) for v in self.f_residual(xs, corr))
         res, res_w = res.ravel(), res_w.ravel()
-        res0 = np.asarray(self.f_residual(np.zeros(n))[0]).ravel()
+        res0 = np.asarray(self.f_residual(np.zeros(n), self.correction(np.zeros(n)))[0]).ravel()
         m = res.size
         s2 = float(res_w @ res_w) / max(m - n, 1)
         s2 = max(s2, 1e-12)
@@ -208,13 +326,14 @@ class CalibrationProblem:
             identifiable=data_rel_std < IDENTIFIABLE_REL_STD,
             rms_residual_Nm=float(np.sqrt(np.mean(res ** 2))), rms_residual_default_Nm=float(np.sqrt(np.mean(res0 ** 2))),
             points=int(self.q.shape[0]), p_fitted=self.p_of(xs), fisher_condition=cond,
-            iterations=int(stats.get("iter_count", -1)), solve_time_s=elapsed)
+            iterations=iterations, solve_time_s=elapsed)
 
 
-def calibrate(model, q, Q_meas, parameters=None) -> CalibrationResult:
+def calibrate(model, q, Q_meas, parameters=None, history: PoseHistory | None = None) -> CalibrationResult:
     """Fit ``parameters`` (user-facing names; default: every ligament's rest length) to the
-    quasi-static points (q: n x 2 rad, Q_meas: n x 2 N m, the joint moments the robot applied)."""
-    return CalibrationProblem(model, q, Q_meas, parameters or default_parameters(model)).solve()
+    quasi-static points (q: n x 2 rad, Q_meas: n x 2 N m, the joint moments the robot applied);
+    ``history``: the recording the points come from (the ligaments' relaxation along it is modelled)."""
+    return CalibrationProblem(model, q, Q_meas, parameters or default_parameters(model), history).solve()
 
 
 def holding_moments(model, q, p=None) -> np.ndarray:

@@ -93,9 +93,8 @@ class LigamentTensionObserver:
     :func:`foot_pose_function` (the measured lengths and wrench, the strap, the centre in use), then
     the model's ligament tensions along that estimated motion WITH their viscoelastic state (thesis
     (5.4)-(5.6), the model's ``f_rhs_passive``): delta2' = L' - f2(delta2)/c2 integrated over the
-    period from the change of the model's path lengths at the estimated q (semi-implicit in the
-    path change, explicit in the relaxation), starting relaxed (delta2 = 0: the steady state
-    f_static the foot rests in before the motion). The steady-state tension alone misses the serial
+    period along the estimated q (biomech.relaxation.ligament_state_step), starting relaxed
+    (delta2 = 0: the steady state f_static the foot rests in before the motion). The steady-state tension alone misses the serial
     spring's share while a ligament is being stretched: up to ~15 N in a 20 deg plantarflexion at
     20 deg/s on the simulated robot, 100 times the error of the pose estimate itself."""
 
@@ -104,17 +103,13 @@ class LigamentTensionObserver:
         import numpy as np
 
         self.model, self.period = model, float(period)
+        from biomech.relaxation import ligament_state_step
+
         self.f_pose = foot_pose_function(model, platform, dynamics, strap_stiffness=strap_stiffness,
                                          strap_translational_stiffness=strap_translational_stiffness)
         n = model.n_lig
-        q, d2, h = ca.SX.sym("q", 2), ca.SX.sym("delta2", n), ca.SX.sym("h")
-        q_prev = ca.SX.sym("q_prev", 2)
-        p = ca.DM(model.p_nominal)
-        L, L_prev = model.f_lengths(q, p)[0], model.f_lengths(q_prev, p)[0]
-        x = ca.vertcat(q, ca.SX.zeros(2), d2)
-        relax = model.f_rhs_passive(x, ca.DM.zeros(6), p)[0][4:4 + n]        # -f2/c2 at qdot = 0
-        d2_new = d2 + (L - L_prev) + h * relax
-        t_lig = model.f_rhs_passive(ca.vertcat(q, ca.SX.zeros(2), d2_new), ca.DM.zeros(6), p)[1]
+        q, q_prev, d2, h = ca.SX.sym("q", 2), ca.SX.sym("q_prev", 2), ca.SX.sym("delta2", n), ca.SX.sym("h")
+        d2_new, t_lig, _ = ligament_state_step(model)(q_prev, q, d2, h, ca.DM(model.p_nominal))
         self.f_step = ca.Function("ligament_observer_step", [q, q_prev, d2, h], [t_lig, d2_new])
         self.q = None
         self.delta2 = np.zeros(n)

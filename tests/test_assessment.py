@@ -125,9 +125,10 @@ def test_calibration_recovers_the_perturbed_patient(assessed, model, capsys):
 
 
 @pytest.mark.xfail(strict=True, reason="CFL (inversion, shared with LTaCL and ATCL) is called identifiable but "
-                   "its 4 % perturbation is only reduced to ~2.6 %: a systematic error of the measurement chain "
-                   "in inversion (the foot-pose estimate is still ~0.1 deg short and the load-cell moment "
-                   "~0.2 N m high at the inversion stop), which the statistics do not include")
+                   "its 4 % perturbation is only reduced to ~2.1 % (3.2 % before the calibration modelled the "
+                   "ligaments' relaxation during the holds): the foot-pose estimate is still ~0.1 deg short in "
+                   "inversion and the measured subtalar moment 0.04-0.1 N m above the tissue's at the true pose; "
+                   "the statistics do not include these systematic errors")
 def test_every_identifiable_perturbation_is_halved(assessed, capsys):
     out, s, patient = assessed
     report = _errors(_calibrate(assessed, capsys), patient)

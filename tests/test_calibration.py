@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 
+import casadi
 import numpy as np
 import pytest
 import yaml
@@ -130,9 +131,10 @@ def test_calibrate_cli_on_a_recording(model, tmp_path, capsys):
     _write_synthetic_csv(csv, model, q, Q)
     out = tmp_path / "personal.yaml"
     names = "ligaments.CFL.rest_length_m,ligaments.TaNL.rest_length_m,ligaments.ATiTL.rest_length_m"
-    main(["calibrate", str(csv), "--parameters", names, "--out", str(out), "--json"])
+    # the synthetic holds are steady-state moments by construction (6 ms long, no motion between them)
+    main(["calibrate", str(csv), "--parameters", names, "--out", str(out), "--steady-state", "--json"])
     s = json.loads(capsys.readouterr().out)
-    assert s["status"] in SOLVED and s["points"] == q.shape[0]
+    assert s["status"] in SOLVED and s["points"] == q.shape[0] and not s["relaxation_modelled"]
     P = s["parameters"]
     assert set(P) == set(names.split(","))
     for lig in ("CFL", "TaNL"):
@@ -207,7 +209,7 @@ def test_calibrate_with_a_model_file_and_knee_keeps_both(tmp_path, capsys):
     _write_synthetic_csv(csv, model, q, Q)
     out = tmp_path / "personal.yaml"
     main(["calibrate", str(csv), "--parameters", "ligaments.TaNL.rest_length_m", "--out", str(out),
-          "--model", str(base), "--knee", "30", "--json"])
+          "--model", str(base), "--knee", "30", "--steady-state", "--json"])
     s = json.loads(capsys.readouterr().out)
     assert s["parameters"]["ligaments.TaNL.rest_length_m"]["default"] == pytest.approx(
         model.param("ligaments.TaNL.rest_length_m"))
@@ -217,3 +219,45 @@ def test_calibrate_with_a_model_file_and_knee_keeps_both(tmp_path, capsys):
     assert personal.param("muscles.SOL.F_max_N") == pytest.approx(3000.0)
     assert personal.param("ligaments.TaNL.rest_length_m") == pytest.approx(
         1.04 * model.param("ligaments.TaNL.rest_length_m"), rel=2e-3)
+
+
+def test_relaxation_during_short_holds_is_modelled(model):
+    """Synthetic recording: 5 deg steps (0.25 s ramps, 1.2 s holds) in inversion and in plantarflexion,
+    the 'measured' moments the perturbed patient's tissue carries at the end of each hold (its
+    viscoelastic state along the recording, biomech.relaxation). With the recording the rest lengths
+    come back; with the steady state alone the short holds read as stiffer tissue, a bias."""
+    from biomech.relaxation import state_history
+    from optimize.calibration import PoseHistory
+
+    period, ramp, hold = 0.003, 0.25, 1.2
+    t, q, hold_id, k = [0.0], [np.zeros(2)], [-1], 0
+    for u in ((0.0, 1.0), (1.0, 0.0)):
+        for a in np.radians([5.0, 10.0, 15.0, 20.0]):
+            start = q[-1]
+            end = a * np.asarray(u)
+            for s in np.linspace(0.0, 1.0, round(ramp / period) + 1)[1:]:
+                t.append(t[-1] + period); q.append(start + (end - start) * (0.5 - 0.5 * math.cos(math.pi * s)))
+                hold_id.append(-1)
+            n_hold = round(hold / period)
+            for j in range(n_hold):
+                t.append(t[-1] + period); q.append(end); hold_id.append(k if j >= 0.7 * n_hold else -1)
+            k += 1
+        for s in np.linspace(0.0, 1.0, round(0.5 / period) + 1)[1:]:      # back to neutral
+            t.append(t[-1] + period); q.append(q[-1] * (1 - s) + 0 * s); hold_id.append(-1)
+    t, q, hold_id = np.array(t), np.array(q), np.array(hold_id)
+    p_true = perturbed_p(model, {"CFL": 1.04, "TiNL": 1.04})
+    _, _, Q_int = state_history(model, t, q, casadi.DM(p_true))
+    Q_int = np.asarray(Q_int).T
+    ids = np.unique(hold_id[hold_id >= 0])
+    q_pts = np.array([q[hold_id == i].mean(axis=0) for i in ids])
+    Q_meas = np.array([-Q_int[hold_id == i].mean(axis=0) for i in ids])
+    names = ("ligaments.CFL.rest_length_m", "ligaments.TiNL.rest_length_m")
+    truth = np.array([p_true[model.param_index(n)] for n in names])
+    history = PoseHistory.from_recording(t, q, hold_id)
+    with_history = CalibrationProblem(model, q_pts, Q_meas, names, history).solve()
+    steady_only = CalibrationProblem(model, q_pts, Q_meas, names).solve()
+    err_history = np.abs(with_history.fitted / truth - 1)
+    err_steady = np.abs(steady_only.fitted / truth - 1)
+    assert np.all(err_history < 0.002), err_history            # 4 % perturbations, recovered to 0.2 %
+    assert err_steady.max() > 2 * err_history.max() and err_steady.max() > 0.003, (err_steady, err_history)
+    assert np.all(steady_only.fitted < with_history.fitted)     # the bias: shorter, i.e. stiffer tissue

@@ -18,13 +18,20 @@ from anklerehab.commands.model_options import load_overrides, model_from_options
 
 
 def calibration_data(csv_path, model):
-    """(q, joint moments) at the quasi-static holds of an assessment recording."""
+    """(q, joint moments) at the quasi-static holds of an assessment recording, and the recording's
+    pose history (optimize.calibration.PoseHistory: the ligaments relax along it)."""
+    from optimize.calibration import PoseHistory
     from robot_interface.assessment import joint_moments, quasi_static_points, read_assessment_csv
 
-    pts = quasi_static_points(read_assessment_csv(csv_path))
+    data = read_assessment_csv(csv_path)
+    pts = quasi_static_points(data)
     if pts["q"].shape[0] < 2:
         raise AnkleRehabError(f"{csv_path}: {pts['q'].shape[0]} quasi-static hold(s); calibration needs at least 2")
-    return pts["q"], joint_moments(model, pts["q"], pts["wrench"])
+    try:
+        history = PoseHistory.from_recording(data["time_s"], data["q"], data["hold"])
+    except AnkleRehabError as exc:
+        raise AnkleRehabError(f"{csv_path}: {exc}") from None
+    return pts["q"], joint_moments(model, pts["q"], pts["wrench"]), history
 
 
 def _assessment_knee(csv_path) -> float | None:
@@ -39,19 +46,21 @@ def _assessment_knee(csv_path) -> float | None:
     return float(knee) if isinstance(knee, (int, float)) else None
 
 
-def run_calibrate(csv_path, out_path, parameters=None, model=None, base_overrides=None) -> dict:
+def run_calibrate(csv_path, out_path, parameters=None, model=None, base_overrides=None, relaxation: bool = True) -> dict:
     """Fit ``model`` (default: the default model) to the assessment; ``base_overrides``: the model
-    file ``model`` was built from (its values are carried into the personal file)."""
+    file ``model`` was built from (its values are carried into the personal file); ``relaxation``:
+    model the ligaments' relaxation along the recording (False: the holds are taken as steady state)."""
     from biomech.model import build_default_model
     from optimize.calibration import calibrate, personal_model_yaml
 
     check_output_file(out_path, "personal model file (--out)")
     model = model or build_default_model()
-    q, Q = calibration_data(csv_path, model)
-    res = calibrate(model, q, Q, parameters)
+    q, Q, history = calibration_data(csv_path, model)
+    res = calibrate(model, q, Q, parameters, history if relaxation else None)
     write_text_atomic(out_path, personal_model_yaml(res, source=str(csv_path), base=base_overrides,
                                                     knee_deg=float(model.param("knee_deg"))))
     out = res.as_dict()
+    out["relaxation_modelled"] = bool(relaxation)
     out["output"] = str(out_path)
     return out
 
@@ -63,9 +72,12 @@ def register(group) -> None:
                   help="Comma-separated parameters to fit, ligaments.NAME.FIELD with FIELD rest_length_m, A_N or B "
                        "(default: every ligament's rest_length_m).")
     @click.option("--out", "out_path", type=click.Path(dir_okay=False), required=True, help="personal.yaml to write.")
+    @click.option("--steady-state", is_flag=True,
+                  help="Take every hold as steady state (holds much longer than the ligaments' ~1 s relaxation, "
+                       "or moments from elsewhere); by default the tissue's relaxation along the recording is modelled.")
     @click.option("--json", "as_json", is_flag=True, help="Print the result as one JSON object.")
     @model_options
-    def calibrate_cmd(csv_path, parameters, out_path, as_json, knee_deg, model_file):
+    def calibrate_cmd(csv_path, parameters, out_path, steady_state, as_json, knee_deg, model_file):
         """Fit the ankle model's parameters to a passive range-of-motion assessment.
 
         The fit starts from (and is regularised toward) the model given by --knee/--model, the model
@@ -79,7 +91,8 @@ def register(group) -> None:
         if knee_deg is None and model_file is None:
             knee_deg = _assessment_knee(csv_path)
         model = model_from_options(knee_deg=knee_deg, model_file=model_file)
-        s = run_calibrate(csv_path, out_path, names, model=model, base_overrides=load_overrides(model_file))
+        s = run_calibrate(csv_path, out_path, names, model=model, base_overrides=load_overrides(model_file),
+                          relaxation=not steady_state)
         if as_json:
             from anklerehab.output import emit_json
             emit_json(s)
