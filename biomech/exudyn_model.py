@@ -485,7 +485,7 @@ class ExudynFoot:
         if graphics and anatomy is None:
             from geometry.anatomy import load_default_anatomy
 
-            anatomy = load_default_anatomy(side=model.side, knee_angle=model.constants.knee_angle)
+            anatomy = model.anatomy or load_default_anatomy(side=model.side, knee_angle=model.constants.knee_angle)
         self.anatomy = anatomy
 
         self.graphics = {}  # bone -> Exudyn graphics data (body frame), kept for inspection

@@ -206,6 +206,7 @@ class AnkleModel:
     f_wrench_map: ca.Function = field(default=None, repr=False)  # q -> G (2x6): Q_ext = G w, w = [F; M at x_E]  # (x=[q, qd, delta2], w_ext, p) -> (x_dot, f_lig, f_mus)
     f_static_given_f_mus: ca.Function = field(default=None, repr=False)  # (q, p, f_mus) -> f_static's outputs
     parameters: ParameterTable = field(default=None, repr=False)  # names, values, units, sources
+    anatomy: object = field(default=None, repr=False, compare=False)  # the geometry.anatomy.Anatomy built from
     data_hash: str = field(default="", init=False, compare=False)
     # with_ligament_smoothing's variants of this model by width, built once (a memo, not model data)
     _smoothing_variants: dict = field(default_factory=dict, init=False, repr=False, compare=False)
@@ -459,6 +460,7 @@ def build_model(anatomy, attachments, constants: ModelConstants | None = None, *
         ligament_smoothing=float(ligament_smoothing),
         dissipative=bool(dissipative),
         parameters=table,
+        anatomy=anatomy,
         **functions,
     )
 
@@ -788,6 +790,22 @@ def _default_model(side, knee_angle_deg, gravity_G, ligament_smoothing, override
 
     constants = _with_overrides(load_model_constants(), overrides)
     knee = constants.knee_angle if knee_angle_deg is None else float(np.deg2rad(knee_angle_deg))
+    if overrides.subject:  # a subject's anatomy (anklerehab model import; geometry.subject)
+        import json
+
+        from geometry.subject import subject_anatomy
+
+        anatomy, attachments = subject_anatomy(json.loads(overrides.subject), f"model file {overrides.path}: subject")
+        if anatomy.side != side:
+            raise DataFileError(f"model file {overrides.path}: the subject is a {anatomy.side} foot, the {side} "
+                                "one was asked for (import the other side's model)")
+        if abs(knee - anatomy.knee_angle) > 1e-9:
+            raise DataFileError(f"model file {overrides.path}: the subject was imported at knee "
+                                f"{np.rad2deg(anatomy.knee_angle):g} deg, {np.rad2deg(knee):g} deg was asked for "
+                                "(its femur points are mapped at that knee angle: re-import with --knee)")
+        constants = replace(constants, knee_angle=anatomy.knee_angle)
+        return build_model(anatomy, attachments, constants, side=side, gravity_G=gravity_G,
+                           ligament_smoothing=ligament_smoothing, overrides=overrides)
     anatomy = load_default_anatomy(side=side, knee_angle=knee)
     attachments = load_attachments()
     return build_model(anatomy, attachments, constants, side=side, gravity_G=gravity_G,

@@ -207,7 +207,7 @@ def export_osim(model, out, mesh_format: str = "stl") -> dict:
         raise OpenSimUnavailable("the OpenSim export needs the optional 'opensim' package "
                                  "(pip install opensim, or pip install 'anklerehab[test]')")
     out.parent.mkdir(parents=True, exist_ok=True)
-    anatomy = load_default_anatomy(side=model.side, knee_angle=float(np.deg2rad(model.param("knee_deg"))))
+    anatomy = model.anatomy or load_default_anatomy(side=model.side, knee_angle=float(np.deg2rad(model.param("knee_deg"))))
     M = M_G_TO_OSIM[model.side]
     mesh_files, written = {}, []
     for body, bones in BONES_OF_BODY.items():

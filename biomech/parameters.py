@@ -210,12 +210,15 @@ class ModelOverrides:
 
     items: tuple[tuple[str, Any, str], ...] = ()
     path: str = ""
+    # a subject's anatomy and attachments (geometry.subject; mesh paths absolute), as canonical JSON
+    # text so the overrides stay hashable; "" for the default anatomy
+    subject: str = ""
 
     def __post_init__(self):
         object.__setattr__(self, "items", tuple(sorted(self.items)))
 
     def __bool__(self) -> bool:
-        return bool(self.items)
+        return bool(self.items) or bool(self.subject)
 
     def __contains__(self, name) -> bool:
         return any(n == name for n, _, _ in self.items)
@@ -236,7 +239,7 @@ class ModelOverrides:
         return tuple(n for n, _, _ in self.items)
 
     def without(self, name: str) -> "ModelOverrides":
-        return ModelOverrides(tuple(i for i in self.items if i[0] != name), self.path)
+        return ModelOverrides(tuple(i for i in self.items if i[0] != name), self.path, self.subject)
 
     def elements(self, group: str) -> tuple[str, ...]:
         """Elements of ``group`` with at least one value set."""
@@ -289,8 +292,9 @@ def parse_model_file(data, path: str, elements: Mapping[str, Sequence[str]]) -> 
                             f"got {type(data).__name__}")
     model_fields = FIELDS["model"]
     nested_heads = {n.split(".")[0] for n in model_fields if "." in n}
-    top = sorted(set(GROUPS) | {n for n in model_fields if "." not in n} | nested_heads | {"description"})
+    top = sorted(set(GROUPS) | {n for n in model_fields if "." not in n} | nested_heads | {"description", "subject"})
     items = []
+    subject = ""
 
     def add(key, raw, spec):
         value, source = _value_and_source(path, key, raw, spec)
@@ -299,6 +303,16 @@ def parse_model_file(data, path: str, elements: Mapping[str, Sequence[str]]) -> 
     for key, raw in data.items():
         key = str(key)
         if key == "description":
+            continue
+        if key == "subject":  # a subject's geometry (anklerehab model import), checked when the model is built
+            import json
+
+            from geometry.subject import resolve_mesh_paths
+
+            if not isinstance(raw, Mapping):
+                raise DataFileError(f"model file {path}: subject = {raw!r}: expected the mapping "
+                                    "'anklerehab model import' writes")
+            subject = json.dumps(resolve_mesh_paths(raw, Path(path).parent), sort_keys=True)
             continue
         if key in GROUPS:
             if not isinstance(raw, Mapping):
@@ -334,7 +348,7 @@ def parse_model_file(data, path: str, elements: Mapping[str, Sequence[str]]) -> 
             raise DataFileError(f"model file {path}: {key}: not a value a model file can set"
                                 f"{closest(key, top)}; allowed: {', '.join(top)} "
                                 "(the keys of 'anklerehab model info --json')")
-    return ModelOverrides(tuple(items), str(path))
+    return ModelOverrides(tuple(items), str(path), subject)
 
 
 def read_model_file(path: str | Path, elements: Mapping[str, Sequence[str]]) -> ModelOverrides:

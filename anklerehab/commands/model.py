@@ -50,7 +50,7 @@ def model_summary(model, model_file=None) -> dict:
     joints, neutral lengths, meshes) follows from the anatomy and cannot be set."""
     from geometry.anatomy import load_default_anatomy
 
-    anatomy = load_default_anatomy(side=model.side, knee_angle=float(np.deg2rad(model.param("knee_deg"))))
+    anatomy = model.anatomy or load_default_anatomy(side=model.side, knee_angle=float(np.deg2rad(model.param("knee_deg"))))
     meshes = {}
     for name, bone in anatomy.bones.items():
         mesh = bone.mesh
@@ -321,6 +321,32 @@ def register(group: click.Group) -> None:
             emit_json(info)
             return
         click.echo(f"wrote {info['osim']} (OpenSim {info['opensim_version']}) and {len(info['meshes'])} meshes")
+
+    @model_group.command("import")
+    @click.argument("osim_file", type=click.Path(dir_okay=False, path_type=Path))
+    @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+                  help="The model file (.yaml) to write; the bone meshes go in <stem>_meshes/ beside it.")
+    @side_option
+    @click.option("--knee", "knee_deg", type=float, default=None,
+                  help="Knee flexion in degrees at which the femur (gastrocnemius) points are mapped (allowed "
+                       "0..120; default data/model.yaml's, 90). The model file is fixed at that knee angle.")
+    @click.option("--json", "as_json", is_flag=True)
+    def import_cmd(osim_file, out, side, knee_deg, as_json):
+        """Import a subject's OpenSim model (gait2392 or Rajagopal style, scaled) as a model file: its bone
+        meshes, ankle and subtalar joints, ankle muscles; the ligaments placed by the package's landmark
+        rules on its bones (needs the optional opensim package; docs/opensim.rst)."""
+        from anklerehab.commands.model_options import check_knee
+        from biomech.opensim_import import import_osim
+
+        info = import_osim(osim_file, out, side, check_knee(knee_deg))
+        if as_json:
+            emit_json(info)
+            return
+        click.echo(f"wrote {info['model_file']} and {len(info['meshes'])} meshes ({info['source']})")
+        click.echo(f"  {len(info['muscles'])} muscles: {', '.join(info['muscles'])}")
+        if info["muscles_left_out"]:
+            click.echo(f"  not in the subject model (left out): {', '.join(info['muscles_left_out'])}")
+        click.echo(f"  {len(info['ligaments'])} ligaments placed by the landmark rules; knee {info['knee_deg']:g} deg")
 
     @model_group.command("compare-osim")
     @click.argument("osim_file", type=click.Path(exists=True, dir_okay=False, path_type=Path))

@@ -34,7 +34,8 @@ def model_options(func):
     """Add ``--knee DEG`` (-> ``knee_deg``) and ``--model FILE`` (-> ``model_file``) to a command."""
     func = click.option("--model", "model_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
                         help="Model file (YAML) with values replacing the default model's "
-                             "(keys: 'anklerehab model info --json').")(func)
+                             "(keys: 'anklerehab model info --json'), or a subject's OpenSim model (.osim), "
+                             "imported on the fly as 'anklerehab model import' does.")(func)
     func = click.option("--knee", "knee_deg", type=float, default=None,
                         help="Knee flexion in degrees (0 = extended, allowed 0..120); the gastrocnemius "
                              "crosses the knee. Default: the model file's knee_deg, else data/model.yaml's "
@@ -42,22 +43,31 @@ def model_options(func):
     return func
 
 
-def load_overrides(model_file):
-    """The values a model file sets (``biomech.model.load_model_file``), or None without a file."""
+def load_overrides(model_file, side: str = "right", knee_deg: float | None = None):
+    """The values a model file sets (``biomech.model.load_model_file``), or None without a file. A
+    ``.osim`` file is imported first (biomech.opensim_import.cached_import, at ``side`` and
+    ``knee_deg``, None: data/model.yaml's knee angle)."""
     if model_file is None:
         return None
     from biomech.model import load_model_file
 
+    if Path(model_file).suffix.lower() == ".osim":
+        from biomech.opensim_import import cached_import
+
+        model_file = cached_import(model_file, side, check_knee(knee_deg))
     return load_model_file(model_file)
 
 
 def model_from_options(side: str = "right", knee_deg: float | None = None, model_file=None, **kwargs):
     """The model a command runs on: the default model at ``knee_deg`` (None: the file's, else the
-    default's) with ``model_file``'s values; ``kwargs`` go to ``build_default_model`` (e.g. ``gravity_G``)."""
+    default's) with ``model_file``'s values; ``kwargs`` go to ``build_default_model`` (e.g. ``gravity_G``).
+    A subject's ``.osim`` is imported at ``knee_deg`` (see load_overrides)."""
     from biomech.model import build_default_model
 
-    return build_default_model(side, knee_angle_deg=check_knee(knee_deg), overrides=load_overrides(model_file),
-                               **kwargs)
+    overrides = load_overrides(model_file, side, knee_deg)
+    if model_file is not None and Path(model_file).suffix.lower() == ".osim":
+        knee_deg = None  # imported at that knee angle: the model file carries it
+    return build_default_model(side, knee_angle_deg=check_knee(knee_deg), overrides=overrides, **kwargs)
 
 
 def file_sha256(path) -> str:
