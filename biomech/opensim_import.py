@@ -124,6 +124,20 @@ def _muscle_alias(name: str, side: str) -> str | None:
     return None
 
 
+def check_osim_file(path: Path) -> None:
+    """Refuse, before OpenSim is started, a file that is not an OpenSim model (XML with an
+    <OpenSimDocument> root holding a <Model>)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError, UnicodeDecodeError) as exc:
+        raise DataFileError(f"{path}: not an OpenSim model file (not readable XML: {exc})") from None
+    if root.tag != "OpenSimDocument" or root.find("Model") is None:
+        raise DataFileError(f"{path}: not an OpenSim model file (root <{root.tag}>, expected <OpenSimDocument> "
+                            "with a <Model>)")
+
+
 def inspect_osim(path, side: str, knee_deg: float) -> dict:
     """The opensim child's description of a subject model (biomech/opensim_writer.py inspect)."""
     request = {"path": str(path), "side_suffix": SUFFIX[side], "knee_rad": math.radians(knee_deg)}
@@ -151,6 +165,7 @@ def subject_from_osim(path, side: str = "right", knee_deg: float | None = None) 
         raise AnkleRehabError(f"side = {side!r}: allowed 'right' or 'left'")
     if not path.is_file():
         raise DataFileError(f"{path}: OpenSim model file not found")
+    check_osim_file(path)
     sha = hashlib.sha256(path.read_bytes()).hexdigest()
     knee_given = knee_deg is not None
     if knee_deg is None:

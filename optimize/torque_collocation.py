@@ -1,7 +1,7 @@
 """Point-to-point motion driven by ideal joint torques, by trapezoidal direct collocation: the
 problem OpenSim Moco can state on the exported model as it is (bench/bench_moco.py races the two).
 
-Problem (the same on both sides, docs/opensim.rst "Moco race"):
+Problem (the same on both sides, docs/opensim.rst "Moco race")::
 
     minimise   J = ∫_0^T |τ(t)|² dt          (τ: generalised forces on θa, θs, N m; Moco's
                                                MocoControlGoal of two CoordinateActuators, optimal force 1 N m)

@@ -189,6 +189,14 @@ def cases() -> list[tuple[list[str], str]]:
     add((["model", "export", "--format", "osim", "--out", "y.osim", "--knee", "nan"], "--knee"))
     add((["model", "export", "--format", "osim", "--out", "y.osim", "--model", MISSING], "missing"))
     c += [(["model", "compare-osim", p], p.strip("{}")) for p in (MISSING, FOLDER)]
+    # model import (a subject's .osim; refused before OpenSim is started)
+    c += [(["model", "import", p, "--out", "s.yaml"], p.strip("{}")) for p in (MISSING, NOT_UTF8, CORRUPT_YAML, FOLDER)]
+    add((["model", "import", AFILE, "--out", "plain.txt"], ".yaml"))
+    c += [(["model", "import", AFILE, "--out", out], want) for out, want in
+          ((PROC + ".yaml", "/proc/anklerehab-none"), (UNDER_FILE + ".yaml", "afile"))]
+    add((["model", "import", AFILE, "--out", "s.yaml", "--knee", "nan"], "--knee"))
+    add((["model", "import", AFILE, "--out", "s.yaml", "--side", "up"], "--side"))
+    add((["lengths", "--ankle", "0", "--subtalar", "0", "--model", "nosuch.osim"], "nosuch.osim"))
     return c
 
 
