@@ -266,4 +266,13 @@ def personal_model_yaml(result: CalibrationResult, source: str, date: str | None
                 text = "[" + ", ".join(f"{x:.8g}" for x in v) + "]" if isinstance(v, (tuple, list)) else f"{v:.8g}"
                 lines.append(f"{'  ' * indent}{key}: {text}  {comment}")
     emit(tree, 0)
+    subject = getattr(base, "subject", "")
+    if subject:  # an imported subject's anatomy (geometry.subject; its mesh paths absolute)
+        import json
+
+        import yaml
+
+        lines.append("# the subject's anatomy and attachments, from " + (getattr(base, "path", "") or "the base model file"))
+        lines.append(yaml.safe_dump({"subject": json.loads(subject)}, sort_keys=False, default_flow_style=None,
+                                    width=110).rstrip("\n"))
     return "\n".join(lines) + "\n"

@@ -43,7 +43,8 @@ def patient_model(factors: dict | None = None, side: str = "right", model_file=N
             raise AnkleRehabError(f"--patient-rest-length {name}={f}: factor allowed [0.8, 1.2]")
         key = f"ligaments.{name}.rest_length_m"
         items[key] = (f * base.param(key), f"test patient: {f:g} x the rest length")
-    overrides = ModelOverrides(tuple((k, v, src) for k, (v, src) in items.items()), path=str(model_file or ""))
+    overrides = ModelOverrides(tuple((k, v, src) for k, (v, src) in items.items()), path=str(model_file or ""),
+                               subject=base_overrides.subject)
     return build_default_model(side=side, knee_angle_deg=knee_deg, overrides=overrides)
 
 
