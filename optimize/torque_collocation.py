@@ -40,7 +40,7 @@ class TorqueResult:
 
 
 def effort(t, tau) -> float:
-    """J = ∫ |τ|² dt by the trapezoidal rule on the mesh (the one law both solutions are scored by)."""
+    """``J = ∫ |τ|² dt`` by the trapezoidal rule on the mesh (the one law both solutions are scored by)."""
     t, tau = np.asarray(t, float), np.asarray(tau, float)
     return float(np.trapezoid(np.sum(tau**2, axis=1), t))
 
@@ -61,9 +61,10 @@ class TorquePointToPoint:
     """The NLP for one mesh (N intervals); ``solve`` for start, target, duration and bounds."""
 
     def __init__(self, model, n_intervals: int = 50, ligament_smoothing: float = 0.0, tol: float = 1e-6,
-                 max_iter: int = 1000, compiled: bool = True, hessian: str = "exact"):
+                 max_iter: int = 1000, compiled: bool = False, hessian: str = "exact"):
         """``compiled``: the node function and its derivatives as C (anklecore.compiled, cached on
-        disk; the first build compiles for a minute or two); ``hessian``: "exact" or "limited-memory"."""
+        disk; compiling its second derivatives took over 10 min at -O1 here, so the default is
+        casadi's virtual machine); ``hessian``: "exact" or "limited-memory"."""
         t0 = time.perf_counter()
         if ligament_smoothing:
             model = model.with_ligament_smoothing(ligament_smoothing)
