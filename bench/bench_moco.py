@@ -68,12 +68,12 @@ def moco_solve(model, osim_path, n_intervals: int, hessian: str = "limited-memor
     return out
 
 
-def ours_solve(model, n_intervals: int, smoothing: float = 3e-3):
+def ours_solve(model, n_intervals: int, smoothing: float = 3e-3, guess=None):
     from optimize.torque_collocation import TorquePointToPoint
 
     pr = TorquePointToPoint(model, n_intervals, ligament_smoothing=smoothing, tol=TOL, compiled=False)
     return pr.solve(np.deg2rad(START_DEG), np.deg2rad(TARGET_DEG), DURATION_S, v_max=V_MAX, tau_max=TAU_MAX,
-                    p=muscles_off(model))
+                    p=muscles_off(model), guess=guess)
 
 
 def race(n_intervals: int = 50, osim_dir=None) -> dict:
@@ -89,7 +89,10 @@ def race(n_intervals: int = 50, osim_dir=None) -> dict:
     ours = ours_solve(model, n_intervals, smoothing=0.0)  # the exact law, as Moco's model
     if not ours.success:  # the kink of the exact law at zero strain: the smoothed law inside the NLP
         ours = ours_solve(model, n_intervals, smoothing=3e-3)
-    return {"N": n_intervals, "ours": ours, "moco": moco,
+    # the same problem? ours started from Moco's solution: a local optimum of both stays where it is
+    from_moco = ours_solve(model, n_intervals, smoothing=ours.ligament_smoothing,
+                           guess=(moco["q"], moco["qdot"], moco["tau"]))
+    return {"N": n_intervals, "ours": ours, "moco": moco, "ours_from_moco": from_moco,
             "J_ours": effort(ours.t, ours.tau), "J_moco": effort(moco["t"], moco["tau"])}
 
 
@@ -108,6 +111,10 @@ def main(n_intervals: int = 50) -> None:
     print(f"  cost J = trapz(|tau|^2): Moco {r['J_moco']:.6g} (its own objective {moco['objective']:.6g}), "
           f"ours {r['J_ours']:.6g}, difference {100 * (r['J_moco'] - r['J_ours']) / r['J_ours']:+.2f} %")
     print(f"  largest difference of the paths: {np.rad2deg(np.abs(moco['q'] - ours.q).max()):.3f} deg")
+    fm = r["ours_from_moco"]
+    print(f"  ours started from Moco's solution: {fm.status}, {fm.iterations} iterations, J {fm.cost:.6g} "
+          f"({100 * (fm.cost - r['J_moco']) / r['J_moco']:+.3f} % from Moco's), path moved "
+          f"{np.rad2deg(np.abs(fm.q - moco['q']).max()):.4f} deg (small: Moco's optimum is one of ours too)")
 
 
 if __name__ == "__main__":
