@@ -2,7 +2,8 @@
 
 The problem (optimize.torque_collocation; docs/opensim.rst "Moco race"): the default model exported
 to OpenSim (biomech.opensim_export), driven by one ideal torque per coordinate, rest to rest from
-(0, 0) to (20, 10) deg (θa, θs) in 1 s, N = 50 trapezoidal mesh intervals, |q̇| ≤ 10 rad/s,
+(0, 0) to (20, 10) deg (θa, θs) in 1 s, N = 20 trapezoidal mesh intervals (``python -m
+bench.bench_moco N`` for another N; Moco needs minutes already at 20), |q̇| ≤ 10 rad/s,
 |τ| ≤ 100 N m, the model's range, minimise ∫ |τ|² dt. The muscles are left out on both sides:
 the exported Millard curves are not ours (compare-osim: the relaxed generalised forces differ by up
 to ~130 %), while ligaments, gravity and inertia agree to 1e-12. Moco: MocoCasADiSolver (its
@@ -13,7 +14,14 @@ Ipopt fails at its kink: smoothed by a strain width of 3e-3 inside the NLP, as o
 does; the printout says which). Both start from the same guess
 (straight line at constant speed, zero torque) with the same tolerance (1e-6), and both solutions
 are scored by the same law: J = trapz(|τ|², t) on the mesh. Times: Moco's solver duration (its
-own clock, inside the child) and ours (solve; the NLP build printed apart)."""
+own clock, inside the child) and ours (solve; the NLP build printed apart).
+
+Measured (2 shared cores, N = 20): Moco 123 s, 363 iterations; ours 2.6 s, 15 iterations (build
+2.8 s): 48x on the solve, 23x with our build. The two reach different local optima from the same
+guess (the foot on its ligaments is a lightly damped oscillator and the least-effort motion swings
+with it): J Moco 0.003996, ours 0.004136 (+3.4 %); ours started from Moco's solution ends at
+0.004015 (+0.5 % from Moco's, path within 0.6 deg). At N = 8 (tests/test_moco_race.py) both reach
+the same optimum (J within 2 %, paths within 0.2 deg)."""
 from __future__ import annotations
 
 import json
@@ -76,7 +84,7 @@ def ours_solve(model, n_intervals: int, smoothing: float = 3e-3, guess=None):
                     p=muscles_off(model), guess=guess)
 
 
-def race(n_intervals: int = 50, osim_dir=None) -> dict:
+def race(n_intervals: int = 20, osim_dir=None) -> dict:
     from biomech.model import build_default_model
     from biomech.opensim_export import export_osim
     from optimize.torque_collocation import effort
@@ -96,7 +104,7 @@ def race(n_intervals: int = 50, osim_dir=None) -> dict:
             "J_ours": effort(ours.t, ours.tau), "J_moco": effort(moco["t"], moco["tau"])}
 
 
-def main(n_intervals: int = 50) -> None:
+def main(n_intervals: int = 20) -> None:
     r = race(n_intervals)
     ours, moco = r["ours"], r["moco"]
     print(f"Moco race: (0, 0) -> (20, 10) deg in {DURATION_S:g} s, N = {r['N']} trapezoidal intervals, "
@@ -114,8 +122,8 @@ def main(n_intervals: int = 50) -> None:
     fm = r["ours_from_moco"]
     print(f"  ours started from Moco's solution: {fm.status}, {fm.iterations} iterations, J {fm.cost:.6g} "
           f"({100 * (fm.cost - r['J_moco']) / r['J_moco']:+.3f} % from Moco's), path moved "
-          f"{np.rad2deg(np.abs(fm.q - moco['q']).max()):.4f} deg (small: Moco's optimum is one of ours too)")
+          f"{np.rad2deg(np.abs(fm.q - moco['q']).max()):.4f} deg")
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 50)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 20)
