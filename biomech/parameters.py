@@ -212,12 +212,15 @@ class ModelOverrides:
 
     items: tuple[tuple[str, Any, str], ...] = ()
     path: str = ""
+    # a subject's anatomy and attachments (geometry.subject; mesh paths absolute), as canonical JSON
+    # text so the overrides stay hashable; "" for the default anatomy
+    subject: str = ""
 
     def __post_init__(self):
         object.__setattr__(self, "items", tuple(sorted(self.items)))
 
     def __bool__(self) -> bool:
-        return bool(self.items)
+        return bool(self.items) or bool(self.subject)
 
     def __contains__(self, name) -> bool:
         return any(n == name for n, _, _ in self.items)
@@ -238,7 +241,7 @@ class ModelOverrides:
         return tuple(n for n, _, _ in self.items)
 
     def without(self, name: str) -> "ModelOverrides":
-        return ModelOverrides(tuple(i for i in self.items if i[0] != name), self.path)
+        return ModelOverrides(tuple(i for i in self.items if i[0] != name), self.path, self.subject)
 
     def elements(self, group: str) -> tuple[str, ...]:
         """Elements of ``group`` with at least one value set."""
@@ -276,13 +279,15 @@ def _nested_heads() -> dict[str, dict[str, FieldSpec]]:
 
 
 def _top_keys() -> list[str]:
-    return sorted(set(GROUPS) | {n for n in FIELDS["model"] if "." not in n} | set(_nested_heads()) | {"description"})
+    return sorted(set(GROUPS) | {n for n in FIELDS["model"] if "." not in n} | set(_nested_heads())
+                  | {"description", "subject"})
 
 
 @functools.lru_cache(maxsize=8)
 def _model_file_schema(elements: tuple[tuple[str, tuple[str, ...]], ...]) -> dict:
     known = dict(elements)
-    props: dict[str, Any] = {"description": {}}
+    # subject: a subject's geometry ('anklerehab model import'), checked when the model is built (geometry.subject)
+    props: dict[str, Any] = {"description": {}, "subject": {"type": "object"}}
     for group in GROUPS:
         element = {"type": "object", "additionalProperties": False,
                    "properties": {f: value_schema(spec) for f, spec in FIELDS[group].items()}}
@@ -325,7 +330,7 @@ def _unknown(path: Sequence, elements: Mapping[str, Sequence[str]]) -> str | Non
             return (f"{element_key(key, str(path[1]), fname)}: unknown field{closest(fname, fields)}; "
                     f"allowed: {', '.join(fields)}")
         return None
-    if key in model_fields or key == "description":
+    if key in model_fields or key in ("description", "subject"):
         return None
     if key in heads:
         if len(path) > 1 and str(path[1]) not in heads[key]:
@@ -411,6 +416,7 @@ def parse_model_file(data, path: str, elements: Mapping[str, Sequence[str]]) -> 
     schema.check(data, model_file_schema(elements), str(path),
                  message=lambda problem: _model_file_message(str(path), data, elements, problem))
     items = []
+    subject = ""
 
     def add(key, raw):
         source = f"model file {path}"
@@ -423,6 +429,16 @@ def parse_model_file(data, path: str, elements: Mapping[str, Sequence[str]]) -> 
     for key, raw in data.items():
         if key == "description":
             continue
+        if key == "subject":  # a subject's geometry (anklerehab model import), checked when the model is built
+            import json
+
+            from geometry.subject import resolve_mesh_paths
+
+            if not isinstance(raw, Mapping):
+                raise DataFileError(f"model file {path}: subject = {raw!r}: expected the mapping "
+                                    "'anklerehab model import' writes")
+            subject = json.dumps(resolve_mesh_paths(raw, Path(path).parent), sort_keys=True)
+            continue
         if key in GROUPS:
             for name, values in raw.items():
                 for fname, fraw in values.items():
@@ -432,7 +448,7 @@ def parse_model_file(data, path: str, elements: Mapping[str, Sequence[str]]) -> 
                 add(f"{key}.{sub}", sraw)
         else:
             add(key, raw)
-    return ModelOverrides(tuple(items), str(path))
+    return ModelOverrides(tuple(items), str(path), subject)
 
 
 def read_model_file(path: str | Path, elements: Mapping[str, Sequence[str]]) -> ModelOverrides:

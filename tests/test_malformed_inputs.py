@@ -236,6 +236,14 @@ def cases() -> list[tuple[list[str], str]]:
     add((st + ["--plan", CORRUPT_JSON, "--execution", FOLDER], "corrupt_json"))
     add((st + ["--save-to", FOLDER], "folder"))
     add((st + ["--save-to", PROC + ".yaml"], PROC))
+    # model import (a subject's .osim; refused before OpenSim is started)
+    c += [(["model", "import", p, "--out", "s.yaml"], p.strip("{}")) for p in (MISSING, NOT_UTF8, CORRUPT_YAML, FOLDER)]
+    add((["model", "import", AFILE, "--out", "plain.txt"], ".yaml"))
+    c += [(["model", "import", AFILE, "--out", out], want) for out, want in
+          ((PROC + ".yaml", "/proc/anklerehab-none"), (UNDER_FILE + ".yaml", "afile"))]
+    add((["model", "import", AFILE, "--out", "s.yaml", "--knee", "nan"], "--knee"))
+    add((["model", "import", AFILE, "--out", "s.yaml", "--side", "up"], "--side"))
+    add((["lengths", "--ankle", "0", "--subtalar", "0", "--model", "nosuch.osim"], "nosuch.osim"))
     return c
 
 
