@@ -177,6 +177,88 @@ def compile_library(f: ca.Function, *, derivatives: Derivatives = False, opt: st
     return lib
 
 
+def compile_generated(name: str, key: str, generate: Callable[[], str], *, link: Sequence[str | os.PathLike] = (),
+                      opt: str = "-O1", cache_dir: str | os.PathLike | None = None,
+                      compiler: str | None = None) -> Path:
+    """Path of the cached shared library ``<name>_<hash>.so`` of the C source ``generate()``, keyed by
+    ``key`` (which must change whenever the source would: the caller hashes what determines it, so a
+    cache hit needs neither the symbolic build nor the code generation), the compiler and its flags.
+    ``link``: shared libraries the generated code calls into (e.g. ``casadi.external`` functions of
+    another library; recorded by path, loaded with this one). Atomic like :func:`compile_library`.
+    Raises :class:`CompileError` when there is no compiler or it fails."""
+    compiler = compiler or os.environ.get(CC_ENV) or COMPILER
+    cc = shutil.which(compiler)
+    if cc is None:
+        raise CompileError(f"{name}: {compiler} not found on PATH")
+    fl = _flags(opt, None)
+    link = [str(Path(lib).resolve()) for lib in link]
+    h = hashlib.sha256("\0".join([key, compiler, *fl, *link, ca.CasadiMeta.version()]).encode())
+    d = cache_directory(cache_dir)
+    lib = d / f"{name}_{h.hexdigest()[:20]}.so"
+    if lib.exists():
+        log.debug("%s: compiled library from the cache %s", name, lib)
+        return lib
+    log.info("compiling %s once (cached in %s)", name, d)
+    source = generate()
+    d.mkdir(parents=True, exist_ok=True)
+    fd, src = tempfile.mkstemp(suffix=".c", prefix=f".{name}_", dir=d)
+    tmp_lib = src[:-2] + ".so"
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(source)
+        res = subprocess.run([cc, *fl, src, "-o", tmp_lib, *link, "-lm"], capture_output=True, text=True)
+        if res.returncode != 0:
+            raise CompileError(f"{name}: {compiler} failed: {res.stderr.strip()[:500]}")
+        os.replace(tmp_lib, lib)
+    finally:
+        for p in (src, tmp_lib):
+            try:
+                os.unlink(p)
+            except FileNotFoundError:
+                pass
+    return lib
+
+
+#: set to 0 to build every object afresh instead of loading it from the cache (cached_object)
+OBJECT_CACHE_ENV = "ANKLEREHAB_OBJECT_CACHE"
+
+
+def cached_object(name: str, key: str, build: Callable[[], Any], cache_dir: str | os.PathLike | None = None) -> Any:
+    """``build()``'s result, pickled in the cache as ``<name>_<key[:20]>.pickle`` and loaded from it
+    by later calls (a new process) with the same ``key``, which must change whenever ``build()``'s
+    result could (the caller hashes its inputs and code). Written atomically; an unreadable entry
+    is rebuilt. ``$ANKLEREHAB_OBJECT_CACHE=0``: always build (nothing read or written)."""
+    import pickle
+
+    if os.environ.get(OBJECT_CACHE_ENV, "1") == "0":
+        return build()
+    d = cache_directory(cache_dir)
+    path = d / f"{name}_{key[:20]}.pickle"
+    try:
+        with open(path, "rb") as fh:
+            obj = pickle.load(fh)
+        log.debug("%s: loaded from the cache %s", name, path)
+        return obj
+    except FileNotFoundError:
+        pass
+    except Exception as exc:  # a truncated or stale entry: build it again
+        log.debug("%s: cache entry %s unreadable (%s), rebuilding", name, path, exc)
+    obj = build()
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".pickle", prefix=f".{name}_", dir=d)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    except (OSError, pickle.PicklingError, TypeError) as exc:  # the cache is an optimisation only
+        log.debug("%s: not cached (%s)", name, exc)
+    return obj
+
+
 def compiled_function(f: ca.Function, *, derivatives: Derivatives = False, opt: str = "-O1",
                       cache_dir: str | os.PathLike | None = None, codegen: dict | None = None) -> ca.Function:
     """``casadi.external`` of ``f`` from the cached library (see the module docstring); ``f``
@@ -247,5 +329,7 @@ class NativeFunction:
         return [v.copy() for v in self.output_views]
 
 
-__all__ = ["CACHE_ENV", "CC_ENV", "COMPILER", "CompileError", "NativeFunction", "cache_directory", "compile_library",
+__all__ = ["CACHE_ENV", "CC_ENV", "COMPILER", "OBJECT_CACHE_ENV", "CompileError", "NativeFunction", "cache_directory",
+           "cached_object", "compile_generated",
+           "compile_library",
            "compiled_function", "densified", "derivative_functions", "generate_source", "note_fallback"]

@@ -21,6 +21,12 @@ from anklecore.errors import AnkleRehabError
 # One module per command group; each adds its commands with ``register(main_group)``.
 COMMAND_MODULES = ("model", "attachments", "plan", "sensitivity", "robot", "execute", "assess", "calibrate",
                    "validate", "run", "signing")
+#: the top-level commands each module registers (tests/test_cli_lazy.py checks it against ``register``):
+#: a command imports only its own module, not the others' dependencies (pandas, dask, exudyn, ...)
+COMMANDS_OF_MODULE = {"model": ("model", "lengths", "wrench", "passive", "simulate"), "attachments": ("attachments",),
+                      "plan": ("plan", "export"), "sensitivity": ("sensitivity",), "robot": ("robot",),
+                      "execute": ("execute",), "assess": ("assess",), "calibrate": ("calibrate",),
+                      "validate": ("validate",), "run": ("run",), "signing": ("key", "sign", "verify")}
 
 
 #: the loggers of our packages, whose level -v/-q set (third-party loggers stay at warnings)
@@ -65,7 +71,45 @@ def configure_logging(verbosity: int = 0) -> None:
         logging.getLogger(name).setLevel(level)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class LazyGroup(click.Group):
+    """A group whose commands' modules are imported when a command is looked up by name
+    (``COMMANDS_OF_MODULE``); listing them (``--help``) or reading ``commands`` imports them all."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._loaded: set[str] = set()
+
+    @property
+    def commands(self) -> dict:  # type: ignore[override]
+        for module in COMMAND_MODULES:
+            self._load(module)
+        return self._commands
+
+    @commands.setter
+    def commands(self, value) -> None:
+        self._commands = dict(value)
+
+    def add_command(self, cmd, name=None) -> None:
+        name = name or cmd.name
+        click.core._check_nested_chain(self, name, cmd, register=True)  # what click.Group.add_command checks
+        self._commands[name] = cmd
+
+    def _load(self, module: str) -> None:
+        if module not in self._loaded:
+            self._loaded.add(module)
+            importlib.import_module(f"anklerehab.commands.{module}").register(self)
+
+    def get_command(self, ctx, cmd_name):
+        for module, names in COMMANDS_OF_MODULE.items():
+            if cmd_name in names:
+                self._load(module)
+        return self._commands.get(cmd_name)
+
+    def list_commands(self, ctx):
+        return sorted(self.commands)
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="anklerehab")
 @click.option("-v", "--verbose", is_flag=True, help="Also debug messages on stderr (files read, cache hits).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress or notices on stderr, only warnings and errors.")
@@ -80,12 +124,8 @@ def main_group(verbose: bool, quiet: bool) -> None:
 
 
 def _register_all() -> None:
-    for name in COMMAND_MODULES:
-        importlib.import_module(f"anklerehab.commands.{name}").register(main_group)
-
-
-if __name__ != "__main__":  # under ``python -m anklerehab.cli`` the importable module registers them
-    _register_all()
+    """Import every command module now (``main_group.commands`` does the same on first use)."""
+    main_group.commands  # noqa: B018
 
 
 def one_line(text: str) -> str:

@@ -21,7 +21,7 @@ A model file (biomech.parameters) overrides any value of the table by the same n
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Mapping
@@ -215,6 +215,23 @@ class AnkleModel:
             object.__setattr__(self, name, _read_only(getattr(self, name)))
         object.__setattr__(self, "data_hash", _data_hash(self))
 
+    # -- pickling (the on-disk model cache): each casadi Function is stored serialized and restored
+    # on first access, so a command loading the model pays only for the Functions it uses
+    def __reduce__(self):
+        state = {}
+        for f in fields(self):
+            v = self.__dict__[f.name]
+            state[f.name] = _Deferred(v.serialize()) if isinstance(v, ca.Function) else v
+        state["_smoothing_variants"] = {}
+        return (_restore_model, (state,))
+
+    def __getattribute__(self, name):
+        v = object.__getattribute__(self, name)
+        if type(v) is _Deferred:
+            v = ca.Function.deserialize(v.text)
+            object.__setattr__(self, name, v)
+        return v
+
     # -- sizes and indices -------------------------------------------------------------
     @property
     def n_lig(self) -> int:
@@ -304,6 +321,22 @@ class AnkleModel:
                                      self.dissipative, width)
         variant = self._smoothing_variants[width] = replace(self, ligament_smoothing=width, **functions)
         return variant
+
+
+class _Deferred:
+    """A serialized casadi Function of an unpickled AnkleModel, deserialized on first access."""
+
+    __slots__ = ("text",)
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+
+def _restore_model(state: dict) -> "AnkleModel":
+    model = object.__new__(AnkleModel)
+    for name, value in state.items():
+        object.__setattr__(model, name, value)
+    return model
 
 
 _ARRAY_FIELDS = ("p_nominal", "q_lower", "q_upper", "x_E0", "foot_com_G0", "foot_inertia_G0", "gravity_G",
@@ -781,8 +814,37 @@ def build_default_model(side: str = "right", knee_angle_deg: float | None = None
                           float(ligament_smoothing), overrides)
 
 
+def _model_cache_key(*args) -> str:
+    """What the default model follows from: the code and data of anklecore, geometry and biomech
+    (content), the myo-sim model files (path, size, modification time), the library versions and
+    the arguments. For the on-disk model cache (a new process loads the model instead of building it)."""
+    from geometry.myosim import models_dir
+
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent
+    for pkg in ("anklecore", "geometry", "biomech"):
+        for f in sorted((root / pkg).glob("*.py")):
+            h.update(f"{pkg}/{f.name}".encode() + b"\0" + f.read_bytes())
+    for f in sorted(DATA_DIR.rglob("*")):
+        if f.is_file() and "__pycache__" not in f.parts:
+            h.update(str(f.relative_to(DATA_DIR)).encode() + b"\0" + f.read_bytes())
+    myo = models_dir()
+    for f in sorted(myo.rglob("*")):
+        st = f.stat()
+        h.update(f"{f.relative_to(myo)}|{st.st_size}|{st.st_mtime_ns}".encode())
+    h.update(repr((ca.CasadiMeta.version(), np.__version__, args)).encode())
+    return h.hexdigest()
+
+
 @lru_cache(maxsize=8)
 def _default_model(side, knee_angle_deg, gravity_G, ligament_smoothing, overrides) -> AnkleModel:
+    from anklecore.compiled import cached_object
+
+    args = (side, knee_angle_deg, gravity_G, ligament_smoothing, overrides)
+    return cached_object("ankle_model", _model_cache_key(*args), lambda: _build_default_model(*args))
+
+
+def _build_default_model(side, knee_angle_deg, gravity_G, ligament_smoothing, overrides) -> AnkleModel:
     from geometry.anatomy import load_default_anatomy
     from geometry.attachments import load_attachments
 

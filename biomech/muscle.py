@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from biomech.ligament import casadi_law
 
@@ -62,18 +61,24 @@ class SplineCurve:
     name: str
     x: tuple
     y: tuple
-    function: ca.Function = field(init=False, repr=False, compare=False)
-    raw_function: ca.Function = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self):
+    # built on first use (cached on the instance): importing this module stays free of scipy's
+    # interpolate (a fifth of a second), which a model loaded from the cache never needs
+    @functools.cached_property
+    def raw_function(self) -> ca.Function:
         s = ca.SX.sym("x")
-        expr = self.expression(s)
-        object.__setattr__(self, "raw_function", ca.Function(self.name + "_raw", [s], [expr]))
-        object.__setattr__(self, "function", ca.Function(self.name, [s], [_clamp0(expr)]))
+        return ca.Function(self.name + "_raw", [s], [self.expression(s)])
+
+    @functools.cached_property
+    def function(self) -> ca.Function:
+        s = ca.SX.sym("x")
+        return ca.Function(self.name, [s], [_clamp0(self.expression(s))])
 
     def expression(self, s, lo=-np.inf, hi=np.inf):
         """Unclamped spline expression at s. With (lo, hi), only the pieces overlapping [lo, hi]
         are emitted: identical on that domain, cheaper (used inside the static solver)."""
+        from scipy.interpolate import CubicSpline  # noqa: PLC0415
+
         spline = CubicSpline(np.asarray(self.x, float), np.asarray(self.y, float), bc_type="natural")
         knots, c = spline.x, spline.c
         n = len(knots) - 1
@@ -257,16 +262,15 @@ _N_SAFE_STEPS = 7  # 6 already converge to 3e-11 l_opt over gait2392 parameters 
 _N_NEWTON_POLISH = 2
 
 
+@functools.lru_cache(maxsize=None)
 def _tendon_strain_max():
     grid = np.linspace(0.0, 0.2, 20001)
     ft = TENDON_CURVE(grid)
     return float(grid[np.argmax(ft >= 2.05)])   # margin over max f_pe = 2.008 (cos(theta) <= 1)
 
 
-_EPS_T_MAX = _tendon_strain_max()
-
-
 def _build_static_solver(n_safe_steps=_N_SAFE_STEPS):
+    _EPS_T_MAX = _tendon_strain_max()
     s = ca.SX.sym("s")
     ft = _clamp0(TENDON_CURVE.expression(s, 0.0, _EPS_T_MAX))
     fpe = _clamp0(PASSIVE_FL_CURVE.expression(s, 1.0, np.inf))
@@ -309,7 +313,10 @@ def _build_static_solver(n_safe_steps=_N_SAFE_STEPS):
                        ["l_mt", "l_opt", "l_ts", "pennation"], ["l_ce", "f_norm"])
 
 
-_STATIC_SOLVER = _build_static_solver()
+@functools.lru_cache(maxsize=None)
+def _static_solver():
+    """The default static solver, built on first use (not at import: see SplineCurve)."""
+    return _build_static_solver()
 
 
 @casadi_law()
@@ -322,13 +329,13 @@ def static_passive_fiber_length(l_mt, F_max, l_opt, l_ts, pennation):
     and l_ce = (l_mt - l_ts)/cos(theta), which is continuous with the taut solution at the boundary.
     """
     del F_max  # cancels
-    return _STATIC_SOLVER(l_mt, l_opt, l_ts, pennation)[0]
+    return _static_solver()(l_mt, l_opt, l_ts, pennation)[0]
 
 
 @casadi_law()
 def static_passive_force(l_mt, F_max, l_opt, l_ts, pennation):
     """Static passive MTU (= tendon) force [N], activation 0, l_ce_dot = 0; exactly 0 when slack."""
-    return F_max * _STATIC_SOLVER(l_mt, l_opt, l_ts, pennation)[1]
+    return F_max * _static_solver()(l_mt, l_opt, l_ts, pennation)[1]
 
 
 @casadi_law()

@@ -137,6 +137,9 @@ class ParameterTable:
         p = [e.name for e in self.entries if e.in_p]
         object.__setattr__(self, "_p_index", MappingProxyType({n: i for i, n in enumerate(p)}))
 
+    def __reduce__(self):  # the look-up tables follow from the entries (and are not picklable proxies)
+        return (ParameterTable, (self.entries,))
+
     # -- lookup ----------------------------------------------------------------------------
     @property
     def names(self) -> tuple[str, ...]:

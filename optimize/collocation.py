@@ -430,12 +430,64 @@ def _node_functions(model, f_plat, nx: int, n_d: int, n_w: int, check_only: bool
                                       [ca.mtimes(B.T, ca.solve(ca.mtimes(B, B.T), r))], opts)}
 
 
+def _scales(n_d: int, n_lig: int, n_F: int, fs: float):
+    """(sx, sy): the scales of the states X = sx X_s (δ2 in mm) and of the lifted node outputs
+    Y = sy Y_s = [ẋ; cost integrand; f_lig; l; l̇] (forces in units of ``fs``)."""
+    sx = np.r_[np.ones(4), np.full(n_d, 1e-3)]
+    sy = np.r_[np.ones(2), np.full(2, 10.0), np.full(n_d, 1e-3), 1.0, np.full(n_lig, fs), np.ones(n_F), np.full(n_F, 0.05)]
+    return sx, sy
+
+
+def _dyn_from_node(f_node: ca.Function) -> ca.Function:
+    """'dyn' (x, F, p) -> ẋ from a 'node' function (its first output; the weights do not enter ẋ)."""
+    x, F, p = (ca.MX.sym(n, f_node.sparsity_in(i)) for i, n in enumerate(("x", "F", "p")))
+    return ca.Function("dyn", [x, F, p], [f_node(x, F, p, ca.DM.zeros(f_node.sparsity_in(3)))[0]])
+
+
+def node_function_set(model, platform, settings: CollocationSettings) -> dict:
+    """The per-node functions a CollocationProblem on ``model`` uses, built symbolically (SX): 'node',
+    'dyn', 'moment', 'forces_for' (of the NLP's smoothed model, see _node_functions), 'lift' (the
+    scaled node outputs Y_s of the scaled node variables v = [x_s; F_s], (v, p, w) -> y_s),
+    'lift_jac' (v, p, w) -> ∂y_s/∂v, 'lift_hes' (v, p, w, ν) -> ∇²_v (νᵀ y_s), and 'check' (the
+    exact model's check function). What is compiled into C by optimize.collocation_compiled."""
+    s = settings
+    smooth = smoothed_model(model, s.ligament_smoothing)
+    f_plat, _, _ = _platform_functions(platform)
+    n_lig, n_F = len(model.ligament_names), int(f_plat.size1_out(0))
+    n_d = n_lig if s.ligament_states else 0
+    nx, n_w = 4 + n_d, len(element_names(smooth))
+    sx, sy = _scales(n_d, n_lig, n_F, float(s.force_scale_N))
+    fun = dict(_node_functions(smooth, f_plat, nx, n_d, n_w))
+    v = ca.SX.sym("v", nx + n_F)
+    P, W, nu = ca.SX.sym("p", len(model.p_nominal)), ca.SX.sym("w", n_w), ca.SX.sym("nu", len(sy))
+    y = ca.vertcat(*fun["node"](v[:nx] * ca.DM(sx), v[nx:] * s.force_scale_N, P, W)) / ca.DM(sy)
+    fun["lift"] = ca.Function("node_scaled", [v, P, W], [y], {"cse": True})
+    fun["lift_jac"] = ca.Function("jac_node_scaled", [v, P, W], [ca.jacobian(y, v)], {"cse": True})
+    fun["lift_hes"] = ca.Function("hes_node_scaled", [v, P, W, nu], [ca.hessian(ca.dot(nu, y), v)[0]], {"cse": True})
+    fun["check"] = _node_functions(model, f_plat, nx, n_d, n_w, check_only=True)
+    return fun
+
+
+def ipopt_options(settings: CollocationSettings, tol: float, warm: bool = False) -> dict:
+    """Ipopt's options of a collocation solve (cold, or warm from the previous solution)."""
+    ipopt = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": settings.max_iter, "mu_strategy": "adaptive"}
+    if warm:  # start the barrier near the previous solution's instead of at 0.1
+        ipopt.update(warm_start_init_point="yes", mu_init=1e-5, warm_start_bound_push=1e-6,
+                     warm_start_mult_bound_push=1e-6, warm_start_slack_bound_push=1e-6)
+    if settings.hessian == "limited-memory":
+        ipopt["hessian_approximation"] = "limited-memory"
+    return ipopt
+
+
 class CollocationProblem:
     """A collocation NLP for one exercise structure (number and timing of waypoints, cyclic or not,
     hold), built once; ``solve`` re-solves for new waypoint values, limits, weights and model
     parameters, warm-started from the previous solution."""
 
-    def __init__(self, model, platform, exercise: Exercise, settings: CollocationSettings = CollocationSettings()):
+    def __init__(self, model, platform, exercise: Exercise, settings: CollocationSettings = CollocationSettings(), *,
+                 nodes: Mapping[str, ca.Function] | None = None):
+        """``nodes``: the per-node functions of ``node_function_set`` (e.g. compiled ones, see
+        optimize.collocation_compiled) instead of building them here; the same NLP."""
         s = settings
         # the NLP sees the smooth ligament law (see CollocationSettings.ligament_smoothing); results are
         # re-evaluated with the exact one (CollocationResult.stats["exact_law"])
@@ -454,13 +506,14 @@ class CollocationProblem:
         self.names = element_names(model)
         self.nx, self.n_F, self.n_lig, self.n_delta = nx, n_F, n_lig, n_d
         # variable scales: X = sx * X_s, F = force_scale * U_s (δ2 in mm)
-        self._sx = np.r_[np.ones(4), np.full(n_d, 1e-3)]
+        self._sx, self._sy = _scales(n_d, n_lig, n_F, fs)
         fs = float(s.force_scale_N)
 
         # one SX function per node: dynamics, cost integrand, ligament forces, actuator lengths
-        fun = _node_functions(model, f_plat, nx, n_d, len(self.names))
-        self.f_node, self.f_dyn, self.f_moment, self.f_forces_for = \
-            fun["node"], fun["dyn"], fun["moment"], fun["forces_for"]
+        self._nodes = nodes
+        fun = _node_functions(model, f_plat, nx, n_d, len(self.names)) if nodes is None else nodes
+        self.f_node, self.f_moment, self.f_forces_for = fun["node"], fun["moment"], fun["forces_for"]
+        self.f_dyn = fun["dyn"] if "dyn" in fun else _dyn_from_node(fun["node"])
         self._exact_args = (f_plat, nx, n_d, len(self.names))
 
         opti = ca.Opti()
@@ -491,8 +544,6 @@ class CollocationProblem:
         # Lifted node outputs Y = [ẋ; cost integrand; f_lig; l; l̇] (scaled by sy), Y == node(X, U): the
         # model enters the NLP only through these rows, whose derivatives come from one SX Jacobian
         # and Hessian per node (see _lift); everything else is linear or quadratic in (X, U, Y).
-        self._sy = np.r_[np.ones(2), np.full(2, 10.0), np.full(n_d, 1e-3), 1.0, np.full(n_lig, fs), np.ones(n_F),
-                         np.full(n_F, 0.05)]
         self._lifts = []
         ny = len(self._sy)
         Ys = opti.variable(ny, N + 1)
@@ -501,7 +552,7 @@ class CollocationProblem:
         iL = nx + 1 + n_lig  # first row of the actuator lengths, then their velocities
         Xdot, c_node, t_node = Y[0:nx, :], Y[nx, :], Y[nx + 1:iL, :]
         L_node, Ld_node = Y[iL:iL + n_F, :], Y[iL + n_F:, :]
-        g_node = self._scaled(self.f_node, ny)
+        g_node = self._scaled(self.f_node, ny) if nodes is None else nodes["lift"]
         self._lift_later = [(g_node, ca.vertcat(Xs, Us), Ys,
                              [ca.repmat(P, 1, N + 1), ca.repmat(Wt, 1, N + 1)])]
         inv_sx = ca.repmat(ca.DM(1 / self._sx), 1, N)  # defects in the variables' units
@@ -635,6 +686,8 @@ class CollocationProblem:
             nv, ny = int(V.shape[0]), int(Ys.shape[0])
             Perm = const(ca.jacobian(ca.vec(V), z))  # z -> [v_0; v_1; ...]
             Sel = const(ca.jacobian(ca.vec(Ys), z))
+            if self._nodes is not None:
+                derivs[id(g_k)] = (self._nodes["lift_jac"], self._nodes["lift_hes"])
             if id(g_k) not in derivs:
                 v = ca.SX.sym("v", nv)
                 psyms = [ca.SX.sym("p%d" % i, g_k.sparsity_in(i + 1)) for i in range(len(par))]
@@ -658,13 +711,8 @@ class CollocationProblem:
 
     def _set_solver(self, tol: float, warm: bool = False) -> None:
         s = self.settings
-        ipopt = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": s.max_iter, "mu_strategy": "adaptive"}
-        if warm:  # start the barrier near the previous solution's instead of at 0.1
-            ipopt.update(warm_start_init_point="yes", mu_init=1e-5, warm_start_bound_push=1e-6,
-                         warm_start_mult_bound_push=1e-6, warm_start_slack_bound_push=1e-6)
+        ipopt = ipopt_options(s, tol, warm)
         self._solver_mode = (tol, warm)
-        if s.hessian == "limited-memory":
-            ipopt["hessian_approximation"] = "limited-memory"
         self.opti.solver("ipopt", {"expand": s.expand, "print_time": False, "jac_g": self._jac_g,
                                    "hess_lag": self._hess_lag}, ipopt)
 
@@ -675,7 +723,14 @@ class CollocationProblem:
         return self.actuator_speed_max_default if v is None else float(v)
 
     def _set_parameters(self, exercise, limits, weights, p, duration_s):
-        m, par, o = self.model, self.par, self.opti
+        for name, value in self._parameter_values(exercise, limits, weights, p, duration_s):
+            self.opti.set_value(self.T if name == "T" else self.par[name], value)
+
+    def _parameter_values(self, exercise, limits, weights, p, duration_s) -> list:
+        """[(name of the NLP parameter in ``par``, or "T" for a fixed duration, value)] of a solve,
+        checked (waypoints in the range of ``limits``)."""
+        m = self.model
+        out = []
         limits.check(m)
         lo, hi = limits.range(m)
         pts = exercise.points
@@ -685,21 +740,17 @@ class CollocationProblem:
                     raise ModelRangeError(
                         f"waypoint {k}: {name} = {math.degrees(pt[i]):.2f} deg is outside the allowed range "
                         f"[{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
-        o.set_value(par["P"], m.p_nominal if p is None else np.asarray(p, float))
-        o.set_value(par["W"], weight_vector(m, weights))
-        o.set_value(par["WP"], pts.T)
-        o.set_value(par["v_max"], limits.velocity_max_rad_s)
-        o.set_value(par["a_max"], limits.acceleration_max_rad_s2)
-        o.set_value(par["j_max"], limits.jerk_max_rad_s3)
-        o.set_value(par["F_max"], limits.actuator_force_max_N)
-        # 1 % margin: the limit holds at the nodes, the plan is resampled between them
-        o.set_value(par["v_act"], 0.99 * self.actuator_speed(limits))
+        out += [("P", m.p_nominal if p is None else np.asarray(p, float)), ("W", weight_vector(m, weights)),
+                ("WP", pts.T), ("v_max", limits.velocity_max_rad_s), ("a_max", limits.acceleration_max_rad_s2),
+                ("j_max", limits.jerk_max_rad_s3), ("F_max", limits.actuator_force_max_N),
+                # 1 % margin: the limit holds at the nodes, the plan is resampled between them
+                ("v_act", 0.99 * self.actuator_speed(limits))]
         if self.n_lig:
-            o.set_value(par["lig_max"], [limits.ligament_force_max_N.get(n, NO_LIMIT) for n in m.ligament_names])
-        o.set_value(par["q_lo"], lo)
-        o.set_value(par["q_hi"], hi)
+            out.append(("lig_max", [limits.ligament_force_max_N.get(n, NO_LIMIT) for n in m.ligament_names]))
+        out += [("q_lo", lo), ("q_hi", hi)]
         if not self.settings.free_time:
-            o.set_value(self.T, duration_s)
+            out.append(("T", duration_s))
+        return out
 
     def initial_guess(self, exercise: Exercise | None = None, p=None):
         """(X (nx x N+1), F (n_F x N+1)) of the cold start: minimum-jerk q between the waypoints,
@@ -717,22 +768,28 @@ class CollocationProblem:
     def _guess_values(self, exercise, p) -> list:
         """[(variable, value)] of the cold start in the variables' scaled units, lifted outputs
         evaluated at the guess (so the lifting rows hold exactly)."""
+        wv = np.asarray(self.opti.value(self.par["W"], self.opti.value_parameters())).ravel()
+        lifts = [(g_k, "Ys" if Ys is self.Ys else "Yms", M, len(par)) for g_k, _, Ys, par, M, _ in self._lifts]
+        return [(getattr(self, name), value) for name, value in self._guess_by_name(exercise, p, wv, lifts)]
+
+    def _guess_by_name(self, exercise, p, wv, lifts) -> list:
+        """[(name of the variable attribute, value)] of the cold start (see _guess_values); ``lifts``:
+        [(lift function, "Ys" or "Yms", number of points, number of its parameters)]."""
         s = self.settings
         X0, F0 = self.initial_guess(exercise, p)
         sx, fs = self._sx[:, None], s.force_scale_N
         pv = self.model.p_nominal if p is None else np.asarray(p, float)
-        wv = np.asarray(self.opti.value(self.par["W"], self.opti.value_parameters())).ravel()
         V0 = np.vstack([X0 / sx, F0 / fs])
-        out = [(self.Xs, X0 / sx), (self.Us, F0 / fs)]
+        out = [("Xs", X0 / sx), ("Us", F0 / fs)]
         if s.scheme == "hermite-simpson":
             Vm = (V0[:, 1:] + V0[:, :-1]) / 2
-            out += [(self.Xms, Vm[:self.nx]), (self.Ums, Vm[self.nx:])]
-        for g_k, _, Ys, par, M, _ in self._lifts:
-            V = V0 if Ys is self.Ys else Vm
-            pars = [np.repeat(pv[:, None], M, 1), np.repeat(wv[:, None], M, 1)][:len(par)]
-            out.append((Ys, np.asarray(g_k.map(M)(V, *pars))))
+            out += [("Xms", Vm[:self.nx]), ("Ums", Vm[self.nx:])]
+        for g_k, name, M, n_par in lifts:
+            V = V0 if name == "Ys" else Vm
+            pars = [np.repeat(pv[:, None], M, 1), np.repeat(wv[:, None], M, 1)][:n_par]
+            out.append((name, np.asarray(g_k.map(M)(V, *pars))))
         if s.free_time:
-            out.append((self.T, exercise.duration_s))
+            out.append(("T", exercise.duration_s))
         return out
 
     def _initial_guess(self, exercise, p):
@@ -746,8 +803,12 @@ class CollocationProblem:
         sub = [var == val for var, val in self._guess_values(ex, p)]
         return float(self.opti.value(self.cost_expr, sub + self.opti.value_parameters()))
 
-    def solve(self, exercise: Exercise | None = None, limits: Limits = Limits(), weights: Mapping[str, float] | None = None,
-              p=None, warm_start: bool = True) -> CollocationResult:
+    #: called as progress(iteration, objective, constraint violation) at each Ipopt iteration (None: quiet)
+    progress = None
+
+    def _check_solve_arguments(self, exercise, weights):
+        """(exercise, weights) of a solve: the problem's exercise by default, same structure checked;
+        Table 6.3's weights of this model's elements by default."""
         ex = self.exercise if exercise is None else exercise
         if len(ex.waypoints) != len(self.exercise.waypoints) or ex.cyclic != self.exercise.cyclic \
                 or ex.hold_fraction != self.exercise.hold_fraction \
@@ -757,6 +818,11 @@ class CollocationProblem:
         if weights is None:
             from optimize.spline_problem import TABLE_6_3_WEIGHTS  # noqa: PLC0415
             weights = {k: v for k, v in TABLE_6_3_WEIGHTS.items() if k in self.names}
+        return ex, weights
+
+    def solve(self, exercise: Exercise | None = None, limits: Limits = Limits(), weights: Mapping[str, float] | None = None,
+              p=None, warm_start: bool = True) -> CollocationResult:
+        ex, weights = self._check_solve_arguments(exercise, weights)
         self._set_parameters(ex, limits, weights, p, ex.duration_s)
         warm = bool(warm_start and self._last is not None)
         if self._solver_mode[1] != warm:
@@ -766,6 +832,11 @@ class CollocationProblem:
             self.opti.set_initial(self.opti.lam_g, self._last.value(self.opti.lam_g))
         else:
             self._initial_guess(ex, p)
+        if self.progress is not None:
+            o, report = self.opti, self.progress
+            o.callback(lambda i: report(int(i), float(o.debug.value(o.f)), math.nan))  # (violation: not at hand)
+        else:
+            self.opti.callback()
         t0 = time.perf_counter()
         try:
             sol = self.opti.solve()
@@ -786,15 +857,20 @@ class CollocationProblem:
         Xm, Um = (val(self.Xm, self.nx), val(self.Um, self.n_F)) if hs else (None, None)
         pv = self.model.p_nominal if p is None else np.asarray(p, float)
         wv = np.asarray(self.opti.value(self.par["W"], self.opti.value_parameters())).ravel()
-        stats = {"solver": "ipopt", "return_status": status, "iterations": int(st.get("iter_count", -1)),
+        return self._result(status, ok, int(st.get("iter_count", -1)), elapsed, float(st.get("t_wall_total", elapsed)),
+                            warm, limits, X, U, T, Xm, Um, float(sol.value(self.cost_expr)), self.guess_cost(ex, p), pv, wv)
+
+    def _result(self, status, ok, iterations, elapsed, t_wall, warm, limits, X, U, T, Xm, Um, cost, cost_initial,
+                pv, wv) -> CollocationResult:
+        stats = {"solver": "ipopt", "return_status": status, "iterations": iterations,
                  "success": ok, "scheme": self.settings.scheme, "n_intervals": self.settings.n_intervals,
                  "ligament_states": self.settings.ligament_states, "warm_start": warm,
                  "actuator_speed_max_m_s": self.actuator_speed(limits),
-                 "t_wall_total_s": float(st.get("t_wall_total", elapsed)),
+                 "t_wall_total_s": t_wall, "compiled": bool(getattr(self, "compiled", False)),
                  "exact_law": self._exact_law_check(X, U, T, pv, wv)}
         return CollocationResult(status, ok, np.linspace(0, T, self.settings.n_intervals + 1), X, U,
-                                 float(sol.value(self.cost_expr)), int(st.get("iter_count", -1)), elapsed, T, stats,
-                                 forces_mid=Um, cost_initial=self.guess_cost(ex, p), x_mid=Xm)
+                                 cost, iterations, elapsed, T, stats,
+                                 forces_mid=Um, cost_initial=cost_initial, x_mid=Xm)
 
     def _delta2_integrator(self, sub: int):
         """(δ2(0), q_k, q_k+1, q̇_k, q̇_k+1 (each 2 x N), h, p) -> δ2 at nodes 1..N (n_δ x N) of the
@@ -828,6 +904,8 @@ class CollocationProblem:
 
     def _exact_check_function(self):
         """The exact model's node check function, built on first use."""
+        if "_exact_fn" not in self.__dict__ and self._nodes is not None:
+            self._exact_fn = self._nodes["check"]
         if "_exact_fn" not in self.__dict__:
             self._exact_fn = _node_functions(self.model_exact, *self._exact_args, check_only=True)
         return self._exact_fn
@@ -852,6 +930,7 @@ class CollocationProblem:
         _, c_e, t_e, dF = (np.asarray(v) for v in check(Xe.T, U.T, xd[2:4], P, W))
         trap = lambda row: h * (np.sum(row) - (row[0] + row[-1]) / 2)  # noqa: E731
         smooth = 0.0 if self.model is self.model_exact else float(self.settings.ligament_smoothing)
+        smooth = getattr(self, "_nlp_smoothing", smooth)  # a problem without the smoothed model object
         return {"ligament_smoothing": smooth,
                 "tension_cost_nlp": float(trap(c.ravel())), "tension_cost_exact": float(trap(c_e.ravel())),
                 "tension_cost_rel_diff": float((trap(c_e.ravel()) - trap(c.ravel())) / max(abs(trap(c.ravel())), 1e-300)),

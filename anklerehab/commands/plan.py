@@ -166,14 +166,21 @@ def _plots(out: Path, problem, result, start, end, weights):
     return [str(f) for f in files]
 
 
+def _log_iteration(iteration: int, objective: float, violation: float) -> None:
+    log.info("collocation: iteration %d, objective %.6g, constraint violation %.1e", iteration, objective, violation)
+
+
 def run_plan(start, end, method="spline", segments=4, duration=None, weights=None, out=None,
              period=None, model=None, platform=None, plots=True, exercise="point_to_point", via=None,
              amplitude=None, hold_s=None, limits=None, scheme="trapezoidal", intervals=None,
-             free_time=False, periodic=False, model_file=None) -> dict:
+             free_time=False, periodic=False, model_file=None, progress=False, compiled=True) -> dict:
     """The ``plan`` command as a function: returns the JSON summary; writes the plan only on success.
     ``exercise`` other than point_to_point, ``limits`` (a collocation.Limits), ``scheme``,
     ``intervals`` and ``free_time`` are for the collocation method. ``model_file``: the model file
-    ``model`` was built from (recorded in the plan's provenance, ``provenance.model``)."""
+    ``model`` was built from (recorded in the plan's provenance, ``provenance.model``). ``progress``:
+    log the collocation's Ipopt iterations (iteration, objective, constraint violation) as notices.
+    ``compiled``: collocation through the generated C code of optimize.collocation_compiled (the
+    same NLP; False: the symbolic CollocationProblem)."""
     from biomech.model import build_default_model
     from optimize import collocation as C
     from plans import format as PL
@@ -245,7 +252,13 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         limits = C.Limits() if limits is None else limits
         n_intervals = intervals if intervals is not None else max(8 * segments, 30, 10 * (len(ex.waypoints) - 1))
         settings = C.CollocationSettings(n_intervals=n_intervals, scheme=scheme, free_time=free_time)
-        problem = C.CollocationProblem(model, plat, ex, settings)
+        report = _log_iteration if progress else None
+        if compiled:
+            from optimize.collocation_compiled import compiled_problem
+            problem = compiled_problem(model, plat, ex, settings, progress=report)
+        else:
+            problem = C.CollocationProblem(model, plat, ex, settings)
+            problem.progress = report
         res = problem.solve(ex, limits=limits, weights={k: v for k, v in weights.items()})
         # the cost of the straight-line minimum-jerk guess is the reference
         summary = {"status": res.status, "success": res.success, "method": "collocation", "exercise": exercise,
@@ -341,7 +354,7 @@ def register(group) -> None:
         summary = run_plan(start, end, method, segments, duration, weight_map, out, model=model,
                            exercise=exercise, via=via_points, amplitude=amplitude_rad,
                            hold_s=hold_s, limits=limits, scheme=scheme, intervals=intervals, free_time=free_time,
-                           periodic=periodic, model_file=model_file)
+                           periodic=periodic, model_file=model_file, progress=not as_json)
         if as_json:
             from anklerehab.output import emit_json
             emit_json(summary)
