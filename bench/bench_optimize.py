@@ -2,7 +2,8 @@
 the compiled integrand, cost and gradient fused per point, vs scipy SLSQP with finite-difference
 gradients on the plain casadi cost, the approach of the thesis's fmincon; identical NLP objective,
 start and constraints; the costs printed are the exact ligament law's), and collocation N = 100,
-cold solve and warm re-solve for a new target. Times are best of 3."""
+cold solve and warm re-solve for a new target, today's symbolic NLP beside the compiled one, for a
+point-to-point move, a cycle and a hold, and the plan command end to end. Times are best of 3."""
 from __future__ import annotations
 
 import math
@@ -72,21 +73,71 @@ def bench_table63(model, repeats=3):
             "slsqp_compiled_cost": float(plain.f_cost_exact(sl_c.x, par)), "end_deg": np.degrees(res.end_rad).tolist()}
 
 
-def bench_collocation(model, N=100):
+EXERCISES_N100 = ("point_to_point", "cycle", "hold")
+
+
+def _exercise(kind):
     from optimize import collocation as C
+
+    if kind == "point_to_point":
+        return C.point_to_point((0.0, 0.0), (math.radians(20), math.radians(10)), 3.0)
+    if kind == "cycle":
+        return C.cycle_from_rest("dorsi_plantar", (math.radians(15), 0.0), 4.0)
+    return C.hold_at_end_range((0.0, 0.0), (math.radians(20), math.radians(10)), 2.0, 1.0)
+
+
+def _new_target(kind, ex):
+    pts = ex.points.copy()
+    if kind == "cycle":
+        return ex.with_points(pts * 0.8)  # a smaller amplitude
+    pts[-1] = (math.radians(15), math.radians(5))
+    return ex.with_points(pts)
+
+
+def bench_collocation(model, N=100, kind="point_to_point", compiled=False):
+    """build (a new problem object; for the compiled one its libraries from the cache), cold solve,
+    warm re-solve for a new target, of today's symbolic CollocationProblem or the compiled one."""
+    from optimize import collocation as C
+    from optimize import collocation_compiled as CC
     from robot_interface.platform import default_platform
 
     plat = default_platform()
-    ex = C.point_to_point((0.0, 0.0), (math.radians(20), math.radians(10)), 3.0)
+    ex = _exercise(kind)
+    settings = C.CollocationSettings(n_intervals=N)
+    if compiled:
+        CC.CompiledCollocationProblem(model, plat, ex, settings)  # compiles once if not cached
     t0 = time.perf_counter()
-    pr = C.CollocationProblem(model, plat, ex, C.CollocationSettings(n_intervals=N))
+    pr = (CC.CompiledCollocationProblem if compiled else C.CollocationProblem)(model, plat, ex, settings)
     build = time.perf_counter() - t0
+    t0 = time.perf_counter()
     cold = pr.solve(ex)
-    warm = pr.solve(ex.with_points([(0.0, 0.0), (math.radians(15), math.radians(5))]))
-    return {"build_s": build, "cold_s": cold.solve_time_s, "cold_iter": cold.iterations, "cold_status": cold.status,
-            "warm_s": warm.solve_time_s, "warm_iter": warm.iterations, "warm_status": warm.status,
+    cold_total = time.perf_counter() - t0  # + guess, result assembly and the exact-law re-evaluation
+    t0 = time.perf_counter()
+    warm = pr.solve(_new_target(kind, ex))
+    warm_total = time.perf_counter() - t0
+    return {"build_s": build, "cold_s": cold.solve_time_s, "cold_total_s": cold_total, "cold_iter": cold.iterations,
+            "cold_status": cold.status, "cold_cost": cold.cost, "warm_s": warm.solve_time_s, "warm_total_s": warm_total,
+            "warm_iter": warm.iterations, "warm_status": warm.status, "warm_cost": warm.cost, "q": cold.q,
             # the optimum re-evaluated with the exact ligament law (the NLP uses the smooth one)
             "cold_exact_law": cold.stats.get("exact_law"), "warm_exact_law": warm.stats.get("exact_law")}
+
+
+def _end_to_end(args, repeats=3):
+    """Best wall time of the plan command in a new process (caches on disk warm: one run first)."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        cmd = [sys.executable, "-m", "anklerehab.cli", "--quiet", "plan", *args, "--out", str(Path(d) / "p.json")]
+        subprocess.run(cmd, check=True, capture_output=True, timeout=900)
+        out = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, timeout=900)
+            out.append(time.perf_counter() - t0)
+    return min(out)
 
 
 def main() -> None:
@@ -110,11 +161,27 @@ def main() -> None:
           f"(target: cold < 0.5 s, >= 20x)")
     print(f"  of which exact derivatives + Ipopt alone (both on the compiled cost): "
           f"{r['slsqp_compiled_s'] / r['cold_s']:.1f}x", flush=True)
-    c = bench_collocation(model)
-    print("Collocation N = 100, trapezoidal, full model")
-    print(f"  build {c['build_s']:.2f} s; cold {c['cold_s']:.2f} s ({c['cold_iter']} it, {c['cold_status']}); "
-          f"warm re-solve, new target {c['warm_s']:.2f} s ({c['warm_iter']} it, {c['warm_status']}); "
-          f"cold/warm {c['cold_s'] / max(c['warm_s'], 1e-9):.1f}x", flush=True)
+    print("Collocation N = 100, trapezoidal, full model: today's symbolic CollocationProblem (baseline) vs the "
+          "compiled NLP (optimize.collocation_compiled); solve times are Ipopt's, 'total' adds guess and exact-law check")
+    for kind in EXERCISES_N100:
+        b = bench_collocation(model, kind=kind)
+        c = bench_collocation(model, kind=kind, compiled=True)
+        dq = float(np.max(np.abs(b["q"] - c["q"])))
+        print(f"  {kind}:")
+        for label, r in (("baseline", b), ("compiled", c)):
+            print(f"    {label:9s} build {r['build_s']:6.2f} s; cold {r['cold_s']:6.3f} s (total {r['cold_total_s']:.3f} s, "
+                  f"{r['cold_iter']} it, {r['cold_status']}, cost {r['cold_cost']:.6g}); warm new target {r['warm_s']:6.3f} s "
+                  f"(total {r['warm_total_s']:.3f} s, {r['warm_iter']} it, cost {r['warm_cost']:.6g})", flush=True)
+        print(f"    speed-up baseline/compiled: build {b['build_s'] / c['build_s']:.0f}x, cold {b['cold_s'] / c['cold_s']:.1f}x, "
+              f"warm {b['warm_s'] / c['warm_s']:.1f}x; cost rel diff {(c['cold_cost'] - b['cold_cost']) / b['cold_cost']:+.1e}, "
+              f"max |dq| {math.degrees(dq):.1e} deg   (targets: cold < 1 s, warm < 0.3 s)", flush=True)
+    args = ["--method", "collocation", "--to", "20,10", "--intervals", "100"]
+    fast = _end_to_end(args)
+    base = _end_to_end(args + ["--symbolic"])
+    spline = _end_to_end(["--to", "20,10"])
+    print(f"  end to end, new process, caches warm, best of 3: plan --method collocation --intervals 100: {fast:.2f} s "
+          f"(target < 2 s); with --symbolic (today's NLP) {base:.2f} s ({base / fast:.1f}x)")
+    print(f"  plan --method spline (plots included): {spline:.2f} s (target < 1.5 s)", flush=True)
 
 
 if __name__ == "__main__":

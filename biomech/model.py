@@ -313,13 +313,20 @@ class AnkleModel:
             return self._smoothing_variants[width]
         from types import SimpleNamespace  # noqa: PLC0415
 
-        inertia = SimpleNamespace(mass_kg=self.foot_mass, com_G=self.foot_com_G0, inertia_com_G=self.foot_inertia_G0)
-        lig = [pth for pth in self.paths if pth.kind == "ligament"]
-        mus = [pth for pth in self.paths if pth.kind == "muscle"]
-        functions = _build_functions(self.axes, lig, mus, self.parameters, self.lambda1, self.relaxation_time,
-                                     self.muscle_vmax, self.x_E0, inertia, self.gravity_G, self.constants,
-                                     self.dissipative, width)
-        variant = self._smoothing_variants[width] = replace(self, ligament_smoothing=width, **functions)
+        from anklecore.compiled import cached_object  # noqa: PLC0415
+
+        def build():
+            inertia = SimpleNamespace(mass_kg=self.foot_mass, com_G=self.foot_com_G0, inertia_com_G=self.foot_inertia_G0)
+            lig = [pth for pth in self.paths if pth.kind == "ligament"]
+            mus = [pth for pth in self.paths if pth.kind == "muscle"]
+            functions = _build_functions(self.axes, lig, mus, self.parameters, self.lambda1, self.relaxation_time,
+                                         self.muscle_vmax, self.x_E0, inertia, self.gravity_G, self.constants,
+                                         self.dissipative, width)
+            return replace(self, ligament_smoothing=width, **functions)
+
+        # data_hash covers everything the Functions are built from; the code is hashed beside it
+        key = hashlib.sha256(repr((self.data_hash, width, _code_hash(), ca.CasadiMeta.version())).encode()).hexdigest()
+        variant = self._smoothing_variants[width] = cached_object("ankle_model_smoothed", key, build)
         return variant
 
 
@@ -814,17 +821,24 @@ def build_default_model(side: str = "right", knee_angle_deg: float | None = None
                           float(ligament_smoothing), overrides)
 
 
+@lru_cache(maxsize=1)
+def _code_hash() -> str:
+    """SHA-256 of the code of anklecore, geometry and biomech (what builds a model from its data)."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent
+    for pkg in ("anklecore", "geometry", "biomech"):
+        for f in sorted((root / pkg).glob("*.py")):
+            h.update(f"{pkg}/{f.name}".encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
+
+
 def _model_cache_key(*args) -> str:
     """What the default model follows from: the code and data of anklecore, geometry and biomech
     (content), the myo-sim model files (path, size, modification time), the library versions and
     the arguments. For the on-disk model cache (a new process loads the model instead of building it)."""
     from geometry.myosim import models_dir
 
-    h = hashlib.sha256()
-    root = Path(__file__).resolve().parent.parent
-    for pkg in ("anklecore", "geometry", "biomech"):
-        for f in sorted((root / pkg).glob("*.py")):
-            h.update(f"{pkg}/{f.name}".encode() + b"\0" + f.read_bytes())
+    h = hashlib.sha256(_code_hash().encode())
     for f in sorted(DATA_DIR.rglob("*")):
         if f.is_file() and "__pycache__" not in f.parts:
             h.update(str(f.relative_to(DATA_DIR)).encode() + b"\0" + f.read_bytes())

@@ -506,8 +506,8 @@ class CollocationProblem:
         self.names = element_names(model)
         self.nx, self.n_F, self.n_lig, self.n_delta = nx, n_F, n_lig, n_d
         # variable scales: X = sx * X_s, F = force_scale * U_s (δ2 in mm)
-        self._sx, self._sy = _scales(n_d, n_lig, n_F, fs)
         fs = float(s.force_scale_N)
+        self._sx, self._sy = _scales(n_d, n_lig, n_F, fs)
 
         # one SX function per node: dynamics, cost integrand, ligament forces, actuator lengths
         self._nodes = nodes
@@ -644,6 +644,9 @@ class CollocationProblem:
             for node in range(first, last):
                 opti.subject_to(Xs[0:2, node] == WP[:, n_wp - 1])
 
+        # the rows before the lifts, as their own expression: the Jacobian of a slice of the whole g
+        # would differentiate through the lifted model functions too (impossible for compiled ones)
+        self._g_rest = opti.g
         for lift in self._lift_later:  # last: _derivatives relies on these rows closing g
             self._lift(*lift)
         self._derivatives()
@@ -677,7 +680,8 @@ class CollocationProblem:
         n_rest = self._lifts[0][5]
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.shape[0])
-        g_rest = g[:n_rest]
+        g_rest = self._g_rest
+        assert int(g_rest.shape[0]) == n_rest
         jac_parts = [ca.jacobian(g_rest, z)]
         H = ca.hessian(lam_f * o.f + ca.dot(lam_g[:n_rest], g_rest), z)[0]
         const = lambda e: ca.DM(ca.Function("c", [z, pp], [e])(0, 0))  # noqa: E731  (selection matrices)

@@ -43,21 +43,39 @@ log = logging.getLogger(__name__)
 NODE_SYMBOLS = {"node": "node", "moment": "robot_moment", "forces_for": "forces_for", "lift": "node_scaled",
                 "lift_jac": "jac_node_scaled", "lift_hes": "hes_node_scaled", "check": "check"}
 # avoid_stack: the Hessian's ~10^5 locals on the stack make gcc take far longer and gigabytes
-NODE_CODEGEN = {"avoid_stack": True}
+NODE_CODEGEN = {"avoid_stack": True, "with_jac_sparsity": True}
 NLP_SYMBOLS = ("nlp", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_bounds", "nlp_layout")
 VARIABLES = ("Xs", "Us", "Ys", "Xms", "Ums", "Yms")
-# the code a library's content follows from: any change compiles anew
-_SOURCES = ("optimize/collocation.py", "optimize/spline_problem.py",
-            "biomech/model.py", "biomech/ligament.py", "biomech/muscle.py", "biomech/kinematics.py",
-            "robot_interface/platform.py")
+# the code the node library's content follows from (any change compiles anew): the functions that
+# build the node functions, and the model's and platform's modules
+_NODE_CODE = ("node_function_set", "_node_functions", "_scales", "_platform_functions")
+_SOURCES = ("optimize/spline_problem.py", "biomech/model.py", "biomech/ligament.py", "biomech/muscle.py",
+            "biomech/kinematics.py", "robot_interface/platform.py")
 _ROOT = Path(__file__).resolve().parent.parent
 
 
 def _source_hash() -> str:
+    import inspect
+
     h = hashlib.sha256()
+    for name in _NODE_CODE:
+        h.update(inspect.getsource(getattr(C, name)).encode())
     for rel in _SOURCES:
         h.update(rel.encode() + b"\0" + (_ROOT / rel).read_bytes())
     return h.hexdigest()
+
+
+def _model_identity(model) -> str:
+    """The model's data hash (biomech.model.AnkleModel); for a stand-in model without one (tests'
+    small models), the hash of its serialized Functions that the NLP uses."""
+    h = getattr(model, "data_hash", "")
+    if h:
+        return str(h)
+    parts = [repr(tuple(model.ligament_names)), repr(tuple(getattr(model, "muscle_names", ()))),
+             np.asarray(model.p_nominal, float).tobytes().hex(), repr(getattr(model, "ligament_smoothing", 0.0))]
+    for name in ("f_rhs_passive", "f_static", "f_foot_rotation"):
+        parts.append(getattr(model, name).serialize())
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()
 
 
 def node_key(model, platform, settings: C.CollocationSettings) -> str:
@@ -66,7 +84,7 @@ def node_key(model, platform, settings: C.CollocationSettings) -> str:
     f_plat, lmin, lmax = C._platform_functions(platform)
     s = settings
     return hashlib.sha256("\0".join([
-        _source_hash(), model.data_hash, f_plat.serialize(), repr(NODE_SYMBOLS), repr(NODE_CODEGEN),
+        _source_hash(), _model_identity(model), f_plat.serialize(), repr(NODE_SYMBOLS), repr(NODE_CODEGEN),
         repr((s.ligament_states, float(s.force_scale_N), float(s.ligament_smoothing)))]).encode()).hexdigest()
 
 
@@ -81,10 +99,12 @@ def nlp_key(model, platform, exercise: C.Exercise, settings: C.CollocationSettin
                           .encode()).hexdigest()
 
 
-def _generate(functions, **codegen) -> str:
+def _generate(functions, with_jac_sparsity: bool = False, **codegen) -> str:
+    """C source of ``functions``; ``with_jac_sparsity``: with their Jacobian sparsity patterns too
+    (what casadi's sparsity propagation through an external needs when the NLP is built on it)."""
     cg = ca.CodeGenerator("collocation.c", {"with_header": False, **codegen})
     for f in functions:
-        cg.add(f)
+        cg.add(f, with_jac_sparsity)
     return cg.dump()
 
 
@@ -205,7 +225,7 @@ class CompiledCollocationProblem(C.CollocationProblem):
         self._nodes = node_library(model, platform, s, cache_dir)
         self.f_node, self.f_moment, self.f_forces_for = (self._nodes[k] for k in ("node", "moment", "forces_for"))
         self.f_dyn = C._dyn_from_node(self.f_node)
-        self.n_F = int(self.f_moment.size1_out(0))
+        self.n_F = int(self.f_forces_for.size1_out(0))
         self.nx, self.n_lig, self.n_delta = 4 + n_d, n_lig, n_d
         self._sx, self._sy = C._scales(n_d, n_lig, self.n_F, float(s.force_scale_N))
         self.actuator_speed_max_default = float(platform.geometry.speed_max)
@@ -224,7 +244,9 @@ class CompiledCollocationProblem(C.CollocationProblem):
     def _solver(self, tol: float, warm: bool, with_progress: bool):
         key = (tol, warm, with_progress)
         if key not in self._solvers:
-            opts = {"print_time": False, "grad_f": self._nlp["nlp_grad_f"], "jac_g": self._nlp["nlp_jac_g"],
+            # calc_lam_p: the multipliers of the bounds and parameters would need derivatives the libraries do not carry
+            opts = {"print_time": False, "calc_lam_p": False, "calc_lam_x": False, "no_nlp_grad": True,
+                    "grad_f": self._nlp["nlp_grad_f"], "jac_g": self._nlp["nlp_jac_g"],
                     "hess_lag": self._nlp["nlp_hess_l"], "ipopt": C.ipopt_options(self.settings, tol, warm)}
             cb = None
             if with_progress:

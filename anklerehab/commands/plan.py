@@ -315,11 +315,14 @@ def register(group) -> None:
                   show_default=True, help="collocation scheme")
     @click.option("--intervals", type=Count(4, MAX_INTERVALS), default=None, help="collocation intervals (default from the exercise)")
     @click.option("--free-time", is_flag=True, help="collocation: optimise the duration too (--duration is the first guess)")
+    @click.option("--symbolic", is_flag=True,
+                  help="collocation: solve the NLP through CasADi's symbolic functions instead of the generated, "
+                       "cached C code (the same problem and optimum; seconds slower)")
     @click.option("--out", type=click.Path(dir_okay=False), required=True, help="plan JSON to write")
     @model_options
     @click.option("--json", "as_json", is_flag=True, help="print a JSON summary")
     def plan_cmd(from_, to, method, exercise, via, amplitude, hold_s, periodic, segments, duration, weights,
-                 limits_file, scheme, intervals, free_time, out, knee_deg, model_file, as_json):
+                 limits_file, scheme, intervals, free_time, symbolic, out, knee_deg, model_file, as_json):
         """Optimal path (thesis 6.3 key-point spline, or direct collocation) -> exercise plan.
 
         The ligament costs and limits are those of the model (--knee, --model); the plan records
@@ -333,6 +336,8 @@ def register(group) -> None:
             raise AnkleRehabError(f"--duration + --hold = {duration + hold_s:g} s: a plan lasts at most "
                                   f"{PLAN_DURATION_MAX_S:g} s (plans.format.PLAN_DURATION_MAX_S)")
         check_output_file(out, "plan file (--out)")
+        if symbolic and method != "collocation":
+            raise AnkleRehabError("--symbolic needs --method collocation")
 
         cyclic = exercise in CYCLE_KINDS
         if cyclic and to is not None:
@@ -354,7 +359,8 @@ def register(group) -> None:
         summary = run_plan(start, end, method, segments, duration, weight_map, out, model=model,
                            exercise=exercise, via=via_points, amplitude=amplitude_rad,
                            hold_s=hold_s, limits=limits, scheme=scheme, intervals=intervals, free_time=free_time,
-                           periodic=periodic, model_file=model_file, progress=not as_json)
+                           periodic=periodic, model_file=model_file, progress=not as_json,
+                           compiled=not symbolic)
         if as_json:
             from anklerehab.output import emit_json
             emit_json(summary)

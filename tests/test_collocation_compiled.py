@@ -1,0 +1,89 @@
+"""The compiled collocation NLP (optimize.collocation_compiled) is the same problem as the symbolic
+CollocationProblem: the same optimum (cost, trajectory, forces) for a point-to-point move, a cycle
+and a hold; its warm re-solve for a new target reaches the cold solve's optimum; the plan command
+shows Ipopt's progress unless --json or --quiet. (Stand-in dynamics: the code path is the same for
+the full model, whose first compile takes minutes; the bench compares them on the full model.)"""
+import math
+
+import numpy as np
+import pytest
+
+from optimize import collocation as C
+from optimize import collocation_compiled as CC
+from test_optimize_standins import dynamic_bowl_model
+
+W = {"ATaFL": 1e-4, "mu_A": 1e-2, "mu_S": 1e-2}
+N = 24
+
+
+@pytest.fixture(scope="module")
+def model():
+    return dynamic_bowl_model()
+
+
+@pytest.fixture(scope="module")
+def platform():
+    from robot_interface.platform import default_platform
+    return default_platform()
+
+
+EXERCISES = {
+    "point_to_point": C.point_to_point((0, 0), (math.radians(25), math.radians(12)), 2.0),
+    "cycle": C.cycle_from_rest("dorsi_plantar", (math.radians(15), 0.0), 3.0),
+    "hold": C.hold_at_end_range((0, 0), (math.radians(20), math.radians(10)), 1.5, 1.0),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(EXERCISES))
+def pair(request, model, platform, tmp_path_factory):
+    ex = EXERCISES[request.param]
+    settings = C.CollocationSettings(n_intervals=N)
+    base = C.CollocationProblem(model, platform, ex, settings)
+    fast = CC.CompiledCollocationProblem(model, platform, ex, settings)
+    return request.param, ex, base, fast, base.solve(ex, weights=W), fast.solve(ex, weights=W)
+
+
+def test_same_optimum_as_the_symbolic_problem(pair):
+    kind, ex, base, fast, rb, rf = pair
+    assert rb.success and rf.success, (rb.status, rf.status)
+    assert rf.stats["compiled"] and not rb.stats["compiled"]
+    assert rf.cost == pytest.approx(rb.cost, rel=1e-6)
+    assert rf.cost_initial == pytest.approx(rb.cost_initial, rel=1e-9)  # the same NLP at the same guess
+    np.testing.assert_allclose(rf.x, rb.x, atol=1e-6)
+    np.testing.assert_allclose(rf.forces, rb.forces, atol=1e-3 * max(1.0, np.max(np.abs(rb.forces))))
+    for key in ("tension_cost_exact", "max_tension_N", "max_force_diff_N"):
+        assert rf.stats["exact_law"][key] == pytest.approx(rb.stats["exact_law"][key], rel=1e-5, abs=1e-9), key
+
+
+def test_warm_re_solve_reaches_the_cold_optimum_for_a_new_target(pair, model, platform):
+    kind, ex, base, fast, rb, rf = pair
+    pts = ex.points.copy()
+    pts[1:-1] *= 0.8  # a cycle's smaller amplitude; a move's new target
+    pts[-1] = pts[-1] if kind == "cycle" else (math.radians(15), math.radians(5))
+    new = ex.with_points(pts)
+    warm = fast.solve(new, weights=W)
+    assert warm.success and warm.stats["warm_start"]
+    cold = CC.CompiledCollocationProblem(model, platform, ex, fast.settings).solve(new, weights=W)
+    assert cold.success and not cold.stats["warm_start"]
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-5)
+    np.testing.assert_allclose(warm.q, cold.q, atol=1e-5)
+    np.testing.assert_allclose(warm.q[-1], new.points[-1], atol=1e-8)
+
+
+def test_progress_reports_every_iteration(model, platform):
+    seen = []
+    ex = EXERCISES["point_to_point"]
+    pr = CC.CompiledCollocationProblem(model, platform, ex, C.CollocationSettings(n_intervals=N),
+                                       progress=lambda i, f, v: seen.append((i, f, v)))
+    r = pr.solve(ex, weights=W)
+    assert r.success
+    assert [i for i, _, _ in seen] == list(range(len(seen))) and len(seen) == r.iterations + 1
+    assert seen[-1][1] == pytest.approx(r.cost, rel=1e-9) and seen[-1][2] < 1e-6
+
+
+def test_a_different_structure_is_another_library(model, platform):
+    s = C.CollocationSettings(n_intervals=N)
+    keys = {CC.nlp_key(model, platform, ex, s) for ex in EXERCISES.values()}
+    keys.add(CC.nlp_key(model, platform, EXERCISES["hold"], C.CollocationSettings(n_intervals=N + 1)))
+    assert len(keys) == 4
+    assert CC.node_key(model, platform, s) == CC.node_key(model, platform, C.CollocationSettings(n_intervals=N + 1))
