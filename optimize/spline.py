@@ -244,15 +244,25 @@ class KeypointSpline:
         powers = np.stack([np.zeros_like(lam), np.ones_like(lam), 2 * lam, 3 * lam**2], axis=1)
         return np.einsum("nk,nki->ni", powers, C)
 
+    def length_grid(self, n_sub: int = 16, n_gauss: int = 4):
+        """(γ, λ) on ``arc_length_grid``'s grid, numerically: the same quadrature of (6.21) on the
+        derivative of (6.15) (numpy, vectorised; the symbolic grid costs ~10^4 casadi operations)."""
+        tg, wg = _gauss01(n_gauss)
+        lam0, h = self.lam[:-1], np.diff(self.lam)
+        i = np.arange(n_sub)
+        nodes = lam0[:, None, None] + h[:, None, None] * (i[None, :, None] + tg[None, None, :]) / n_sub
+        d = self.derivative(nodes.ravel()).reshape(*nodes.shape, 2)
+        piece = np.sum(wg * np.sqrt(np.sum(d * d, axis=-1) + _EPS2), axis=-1) * h[:, None] / n_sub
+        gam = np.r_[0.0, np.cumsum(piece.ravel())]
+        lam = np.r_[(lam0[:, None] + h[:, None] * i[None, :] / n_sub).ravel(), self.lam[-1]]
+        return gam, lam
+
     def length(self, n_sub: int = 16, n_gauss: int = 4) -> float:
-        return float(arc_length(self.keypoints, n_sub, n_gauss))
+        return float(self.length_grid(n_sub, n_gauss)[0][-1])
 
     def by_length(self, n_points: int, n_sub: int = 64):
         """Points at uniform arc-length spacing including both ends (n_points >= 2), and γ there."""
-        gam, pos = arc_length_grid(self.keypoints, n_sub)
-        gam = np.asarray(gam, dtype=float).ravel()
-        _, _, lam = sample(self.keypoints, n_sub)
-        lam = np.asarray(lam, dtype=float).ravel()
+        gam, lam = self.length_grid(n_sub)
         g = np.linspace(0.0, gam[-1], n_points)
         lam_g = np.interp(g, gam, lam)
         return self.evaluate(lam_g), g

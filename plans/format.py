@@ -249,6 +249,10 @@ def actuator_motion(q: ArrayLike, qdot: ArrayLike, *, model: Any,
     foot = FootKinematics.from_model(model)  # biomech.kinematics
     e, edot = foot(np.asarray(q, float).reshape(-1, 2), np.asarray(qdot, float).reshape(-1, 2))
     # the foot is strapped to the platform, whose base frame coincides with G at neutral
+    batch = getattr(platform, "evaluate_batch", None)
+    if batch is not None:  # one mapped call instead of two per sample (a plan has ~10^3 samples)
+        ev = batch(e)
+        return e, edot, np.asarray(ev["l"], float), np.einsum("nij,nj->ni", ev["J"], edot)
     L = np.stack([np.asarray(platform.lengths(ei), float).reshape(-1) for ei in e])
     Ldot = np.stack([np.asarray(platform.jacobian(ei), float).reshape(-1, 3) @ edi for ei, edi in zip(e, edot)])
     return e, edot, L, Ldot

@@ -87,3 +87,20 @@ def test_a_different_structure_is_another_library(model, platform):
     keys.add(CC.nlp_key(model, platform, EXERCISES["hold"], C.CollocationSettings(n_intervals=N + 1)))
     assert len(keys) == 4
     assert CC.node_key(model, platform, s) == CC.node_key(model, platform, C.CollocationSettings(n_intervals=N + 1))
+
+
+@pytest.mark.parametrize("flags, shown", [((), True), (("--json",), False), (("--quiet",), False)])
+def test_plan_command_shows_progress_unless_json_or_quiet(capsys, tmp_path, flags, shown):
+    from cli_run import run_cli
+
+    quiet = ("--quiet",) if "--quiet" in flags else ()
+    rest = tuple(f for f in flags if f != "--quiet")
+    code, out, err = run_cli(capsys, *quiet, "plan", "--method", "collocation", "--to", "10,5", "--intervals", "12",
+                             "--out", tmp_path / "p.json", *rest)
+    assert code == 0, err
+    assert ("collocation: iteration 0, objective" in err) == shown
+    assert ("constraint violation" in err) == shown
+    if "--json" in flags:
+        import json
+        summary = json.loads(out)
+        assert summary["success"] and summary["plan"].endswith("p.json")

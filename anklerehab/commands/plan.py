@@ -179,8 +179,8 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     ``intervals`` and ``free_time`` are for the collocation method. ``model_file``: the model file
     ``model`` was built from (recorded in the plan's provenance, ``provenance.model``). ``progress``:
     log the collocation's Ipopt iterations (iteration, objective, constraint violation) as notices.
-    ``compiled``: collocation through the generated C code of optimize.collocation_compiled (the
-    same NLP; False: the symbolic CollocationProblem)."""
+    ``compiled``: collocation through the generated C code of optimize.collocation_compiled, the
+    spline's integrand through generated C code (the same NLPs; False: the symbolic ones)."""
     from biomech.model import build_default_model
     from optimize import collocation as C
     from plans import format as PL
@@ -214,7 +214,8 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     if method == "spline":
         free_end = (False, True) if (np.allclose(start, SP.TABLE_6_3_START) and np.allclose(end, SP.TABLE_6_3_END)) else (False, False)
         settings = SP.SplineSettings(n_segments=segments, end_free=free_end)
-        problem = SP.SplinePathProblem(model, settings)
+        # the integrand as generated C code (cached on disk; the same cost and optimum, SplinePathProblem)
+        problem = SP.SplinePathProblem(model, settings, compiled=compiled)
         res = problem.solve(start, end, weights)
         summary = {"status": res.status, "success": res.success, "method": "spline",
                    "cost_initial": res.cost_initial, "cost_final": res.cost_final, "ratio": res.ratio,
