@@ -44,7 +44,9 @@ NODE_SYMBOLS = {"node": "node", "moment": "robot_moment", "forces_for": "forces_
                 "lift_jac": "jac_node_scaled", "lift_hes": "hes_node_scaled", "check": "check"}
 # avoid_stack: the Hessian's ~10^5 locals on the stack make gcc take far longer and gigabytes
 NODE_CODEGEN = {"avoid_stack": True, "with_jac_sparsity": True}
-NLP_SYMBOLS = ("nlp", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_bounds", "nlp_layout")
+# nlpsol loads nlp_f, nlp_g, nlp_grad_f, nlp_jac_g and nlp_hess_l from the library by these names: f and g
+# apart, so that an evaluation of f does not evaluate the model at every node too
+NLP_SYMBOLS = ("nlp", "nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_bounds", "nlp_layout")
 VARIABLES = ("Xs", "Us", "Ys", "Xms", "Ums", "Yms")
 # the code the node library's content follows from (any change compiles anew): the functions that
 # build the node functions, and the model's and platform's modules
@@ -153,9 +155,11 @@ def nlp_library(model, platform, exercise, settings, nodes, cache_dir=None) -> P
         pr = C.CollocationProblem(model, platform, exercise, settings, nodes=nodes)
         o = pr.opti
         nlp = ca.Function("nlp", [o.x, o.p], [o.f, o.g], ["x", "p"], ["f", "g"])
+        f_only = ca.Function("nlp_f", [o.x, o.p], [o.f], ["x", "p"], ["f"])
+        g_only = ca.Function("nlp_g", [o.x, o.p], [o.g], ["x", "p"], ["g"])
         grad_f = ca.Function("nlp_grad_f", [o.x, o.p], [o.f, ca.gradient(o.f, o.x)], ["x", "p"], ["f", "grad_f_x"])
         bounds = ca.Function("nlp_bounds", [o.p], [o.lbg, o.ubg], ["p"], ["lbg", "ubg"])
-        return _generate([nlp, grad_f, pr._jac_g, pr._hess_lag, bounds, _layout(pr)])
+        return _generate([nlp, f_only, g_only, grad_f, pr._jac_g, pr._hess_lag, bounds, _layout(pr)])
 
     return compile_generated("collocation_nlp", nlp_key(model, platform, exercise, settings), generate, opt="-O1",
                              link=[nodes["_library"]], cache_dir=cache_dir)
@@ -229,7 +233,7 @@ class CompiledCollocationProblem(C.CollocationProblem):
         self.nx, self.n_lig, self.n_delta = 4 + n_d, n_lig, n_d
         self._sx, self._sy = C._scales(n_d, n_lig, self.n_F, float(s.force_scale_N))
         self.actuator_speed_max_default = float(platform.geometry.speed_max)
-        lib = str(nlp_library(model, platform, exercise, s, self._nodes, cache_dir))
+        lib = self._library = str(nlp_library(model, platform, exercise, s, self._nodes, cache_dir))
         self._nlp = {k: ca.external(k, lib) for k in NLP_SYMBOLS}
         layout = self._nlp["nlp_layout"]
         self._idx = {layout.name_out(i): np.asarray(v, int).ravel() for i, v in enumerate(layout.call([]))}
@@ -246,13 +250,13 @@ class CompiledCollocationProblem(C.CollocationProblem):
         if key not in self._solvers:
             # calc_lam_p: the multipliers of the bounds and parameters would need derivatives the libraries do not carry
             opts = {"print_time": False, "calc_lam_p": False, "calc_lam_x": False, "no_nlp_grad": True,
-                    "grad_f": self._nlp["nlp_grad_f"], "jac_g": self._nlp["nlp_jac_g"],
-                    "hess_lag": self._nlp["nlp_hess_l"], "ipopt": C.ipopt_options(self.settings, tol, warm)}
+                    "ipopt": C.ipopt_options(self.settings, tol, warm)}
             cb = None
             if with_progress:
                 cb = _Progress(self._report, self._nz, self._ng, self._np)
                 opts["iteration_callback"] = cb
-            self._solvers[key] = (ca.nlpsol("collocation", "ipopt", self._nlp["nlp"], opts), cb)
+            # from the library: nlpsol takes nlp_f, nlp_g, nlp_grad_f, nlp_jac_g, nlp_hess_l from it by name
+            self._solvers[key] = (ca.nlpsol("collocation", "ipopt", self._library, opts), cb)
         return self._solvers[key]
 
     def _report(self, iteration, objective, violation):
@@ -303,7 +307,7 @@ class CompiledCollocationProblem(C.CollocationProblem):
         if self.settings.scheme == "hermite-simpson":
             Xm, Um = (self._block(z, "Xms", self.nx) * sx).T, (self._block(z, "Ums", self.n_F) * fs).T
         T = float(z[self._idx["x_T"]][0]) if self.settings.free_time else float(ex.duration_s)
-        cost_initial = float(self._nlp["nlp"](z_guess, pvec)[0])
+        cost_initial = float(self._nlp["nlp_f"](z_guess, pvec))
         pv = self.model.p_nominal if p is None else np.asarray(p, float)
         return self._result(status, ok, int(st.get("iter_count", -1)), elapsed, float(st.get("t_wall_total", elapsed)),
                             warm, limits, X, U, T, Xm, Um, float(out["f"]), cost_initial, pv, wv)
