@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import math
 import time
 from pathlib import Path
 from typing import Callable, Mapping
