@@ -317,8 +317,8 @@ def register(group) -> None:
     @click.option("--intervals", type=Count(4, MAX_INTERVALS), default=None, help="collocation intervals (default from the exercise)")
     @click.option("--free-time", is_flag=True, help="collocation: optimise the duration too (--duration is the first guess)")
     @click.option("--symbolic", is_flag=True,
-                  help="collocation: solve the NLP through CasADi's symbolic functions instead of the generated, "
-                       "cached C code (the same problem and optimum; seconds slower)")
+                  help="solve the NLP through CasADi's symbolic functions instead of the generated, cached C code "
+                       "(the same problem and optimum)")
     @click.option("--out", type=click.Path(dir_okay=False), required=True, help="plan JSON to write")
     @model_options
     @click.option("--json", "as_json", is_flag=True, help="print a JSON summary")
@@ -337,8 +337,6 @@ def register(group) -> None:
             raise AnkleRehabError(f"--duration + --hold = {duration + hold_s:g} s: a plan lasts at most "
                                   f"{PLAN_DURATION_MAX_S:g} s (plans.format.PLAN_DURATION_MAX_S)")
         check_output_file(out, "plan file (--out)")
-        if symbolic and method != "collocation":
-            raise AnkleRehabError("--symbolic needs --method collocation")
 
         cyclic = exercise in CYCLE_KINDS
         if cyclic and to is not None:
