@@ -21,7 +21,7 @@ A model file (biomech.parameters) overrides any value of the table by the same n
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Mapping
@@ -217,6 +217,23 @@ class AnkleModel:
             object.__setattr__(self, name, _read_only(getattr(self, name)))
         object.__setattr__(self, "data_hash", _data_hash(self))
 
+    # -- pickling (the on-disk model cache): each casadi Function is stored serialized and restored
+    # on first access, so a command loading the model pays only for the Functions it uses
+    def __reduce__(self):
+        state = {}
+        for f in fields(self):
+            v = self.__dict__[f.name]
+            state[f.name] = _Deferred(v.serialize()) if isinstance(v, ca.Function) else v
+        state["_smoothing_variants"] = {}
+        return (_restore_model, (state,))
+
+    def __getattribute__(self, name):
+        v = object.__getattribute__(self, name)
+        if type(v) is _Deferred:
+            v = ca.Function.deserialize(v.text)
+            object.__setattr__(self, name, v)
+        return v
+
     # -- sizes and indices -------------------------------------------------------------
     @property
     def n_lig(self) -> int:
@@ -298,14 +315,37 @@ class AnkleModel:
             return self._smoothing_variants[width]
         from types import SimpleNamespace  # noqa: PLC0415
 
-        inertia = SimpleNamespace(mass_kg=self.foot_mass, com_G=self.foot_com_G0, inertia_com_G=self.foot_inertia_G0)
-        lig = [pth for pth in self.paths if pth.kind == "ligament"]
-        mus = [pth for pth in self.paths if pth.kind == "muscle"]
-        functions = _build_functions(self.axes, lig, mus, self.parameters, self.lambda1, self.relaxation_time,
-                                     self.muscle_vmax, self.x_E0, inertia, self.gravity_G, self.constants,
-                                     self.dissipative, width)
-        variant = self._smoothing_variants[width] = replace(self, ligament_smoothing=width, **functions)
+        from anklecore.compiled import cached_object  # noqa: PLC0415
+
+        def build():
+            inertia = SimpleNamespace(mass_kg=self.foot_mass, com_G=self.foot_com_G0, inertia_com_G=self.foot_inertia_G0)
+            lig = [pth for pth in self.paths if pth.kind == "ligament"]
+            mus = [pth for pth in self.paths if pth.kind == "muscle"]
+            functions = _build_functions(self.axes, lig, mus, self.parameters, self.lambda1, self.relaxation_time,
+                                         self.muscle_vmax, self.x_E0, inertia, self.gravity_G, self.constants,
+                                         self.dissipative, width)
+            return replace(self, ligament_smoothing=width, **functions)
+
+        # data_hash covers everything the Functions are built from; the code is hashed beside it
+        key = hashlib.sha256(repr((self.data_hash, width, _code_hash(), ca.CasadiMeta.version())).encode()).hexdigest()
+        variant = self._smoothing_variants[width] = cached_object("ankle_model_smoothed", key, build)
         return variant
+
+
+class _Deferred:
+    """A serialized casadi Function of an unpickled AnkleModel, deserialized on first access."""
+
+    __slots__ = ("text",)
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+
+def _restore_model(state: dict) -> "AnkleModel":
+    model = object.__new__(AnkleModel)
+    for name, value in state.items():
+        object.__setattr__(model, name, value)
+    return model
 
 
 _ARRAY_FIELDS = ("p_nominal", "q_lower", "q_upper", "x_E0", "foot_com_G0", "foot_inertia_G0", "gravity_G",
@@ -827,8 +867,48 @@ def _attachments_key(path) -> tuple[str, str] | None:
     return str(path), hashlib.sha256(content).hexdigest()
 
 
+@lru_cache(maxsize=1)
+def _code_hash() -> str:
+    """SHA-256 of the code of anklecore, geometry and biomech (what builds a model from its data)."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent
+    for pkg in ("anklecore", "geometry", "biomech"):
+        for f in sorted((root / pkg).glob("*.py")):
+            h.update(f"{pkg}/{f.name}".encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
+
+
+def _model_cache_key(*args) -> str:
+    """What the default model follows from: the code and data of anklecore, geometry and biomech
+    (content), the myo-sim model files (path, size, modification time), the library versions and
+    the arguments. For the on-disk model cache (a new process loads the model instead of building it)."""
+    from geometry.myosim import models_dir
+
+    h = hashlib.sha256(_code_hash().encode())
+    for f in sorted(DATA_DIR.rglob("*")):
+        if f.is_file() and "__pycache__" not in f.parts:
+            h.update(str(f.relative_to(DATA_DIR)).encode() + b"\0" + f.read_bytes())
+    myo = models_dir()
+    for f in sorted(myo.rglob("*")):
+        st = f.stat()
+        h.update(f"{f.relative_to(myo)}|{st.st_size}|{st.st_mtime_ns}".encode())
+    h.update(repr((ca.CasadiMeta.version(), np.__version__, args)).encode())
+    return h.hexdigest()
+
+
 @lru_cache(maxsize=8)
 def _default_model(side, knee_angle_deg, gravity_G, ligament_smoothing, overrides, attachments_key=None) -> AnkleModel:
+    args = (side, knee_angle_deg, gravity_G, ligament_smoothing, overrides, attachments_key)
+    if overrides is not None and overrides.subject:
+        # a subject's meshes are files the cache key does not read: built, not loaded from disk
+        return _build_default_model(*args)
+    from anklecore.compiled import cached_object
+
+    return cached_object("ankle_model", _model_cache_key(*args), lambda: _build_default_model(*args))
+
+
+def _build_default_model(side, knee_angle_deg, gravity_G, ligament_smoothing, overrides,
+                         attachments_key=None) -> AnkleModel:
     from geometry.attachments import load_attachments
 
     attachments = load_attachments(None if attachments_key is None else attachments_key[0])

@@ -166,14 +166,24 @@ def _plots(out: Path, problem, result, start, end, weights):
     return [str(f) for f in files]
 
 
+def _log_iteration(iteration: int, objective: float, violation: float) -> None:
+    log.info("collocation: iteration %d, objective %.6g, constraint violation %.1e", iteration, objective, violation)
+
+
 def run_plan(start, end, method="spline", segments=4, duration=None, weights=None, out=None,
              period=None, model=None, platform=None, plots=True, exercise="point_to_point", via=None,
              amplitude=None, hold_s=None, limits=None, scheme="trapezoidal", intervals=None,
-             free_time=False, periodic=False, model_file=None) -> dict:
+             free_time=False, periodic=False, model_file=None, progress=False, compiled=True,
+             build_compiled=True) -> dict:
     """The ``plan`` command as a function: returns the JSON summary; writes the plan only on success.
     ``exercise`` other than point_to_point, ``limits`` (a collocation.Limits), ``scheme``,
     ``intervals`` and ``free_time`` are for the collocation method. ``model_file``: the model file
-    ``model`` was built from (recorded in the plan's provenance, ``provenance.model``)."""
+    ``model`` was built from (recorded in the plan's provenance, ``provenance.model``). ``progress``:
+    log the collocation's Ipopt iterations (iteration, objective, constraint violation) as notices.
+    ``compiled``: collocation through the generated C code of optimize.collocation_compiled, the
+    spline's integrand through generated C code (the same NLPs; False: the symbolic ones);
+    ``build_compiled``: compile the collocation's model library if this model has none yet (minutes,
+    once per model; False: solve symbolically this time)."""
     from biomech.model import build_default_model
     from optimize import collocation as C
     from plans import format as PL
@@ -207,7 +217,8 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     if method == "spline":
         free_end = (False, True) if (np.allclose(start, SP.TABLE_6_3_START) and np.allclose(end, SP.TABLE_6_3_END)) else (False, False)
         settings = SP.SplineSettings(n_segments=segments, end_free=free_end)
-        problem = SP.SplinePathProblem(model, settings)
+        # the integrand as generated C code (cached on disk; the same cost and optimum, SplinePathProblem)
+        problem = SP.SplinePathProblem(model, settings, compiled=compiled)
         res = problem.solve(start, end, weights)
         summary = {"status": res.status, "success": res.success, "method": "spline",
                    "cost_initial": res.cost_initial, "cost_final": res.cost_final, "ratio": res.ratio,
@@ -245,7 +256,13 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         limits = C.Limits() if limits is None else limits
         n_intervals = intervals if intervals is not None else max(8 * segments, 30, 10 * (len(ex.waypoints) - 1))
         settings = C.CollocationSettings(n_intervals=n_intervals, scheme=scheme, free_time=free_time)
-        problem = C.CollocationProblem(model, plat, ex, settings)
+        report = _log_iteration if progress else None
+        if compiled:
+            from optimize.collocation_compiled import compiled_problem
+            problem = compiled_problem(model, plat, ex, settings, progress=report, build_missing=build_compiled)
+        else:
+            problem = C.CollocationProblem(model, plat, ex, settings)
+            problem.progress = report
         res = problem.solve(ex, limits=limits, weights={k: v for k, v in weights.items()})
         # the cost of the straight-line minimum-jerk guess is the reference
         summary = {"status": res.status, "success": res.success, "method": "collocation", "exercise": exercise,
@@ -302,11 +319,18 @@ def register(group) -> None:
                   show_default=True, help="collocation scheme")
     @click.option("--intervals", type=Count(4, MAX_INTERVALS), default=None, help="collocation intervals (default from the exercise)")
     @click.option("--free-time", is_flag=True, help="collocation: optimise the duration too (--duration is the first guess)")
+    @click.option("--symbolic", is_flag=True,
+                  help="solve the NLP through CasADi's symbolic functions instead of the generated, cached C code "
+                       "(the same problem and optimum)")
+    @click.option("--compile", "compile_", is_flag=True,
+                  help="collocation: compile this model's planner library now if it has none (a few minutes, once "
+                       "per model; later plans with the model then solve in about a second). Without it a model "
+                       "not compiled yet is solved symbolically (the same optimum, slower)")
     @click.option("--out", type=click.Path(dir_okay=False), required=True, help="plan JSON to write")
     @model_options
     @click.option("--json", "as_json", is_flag=True, help="print a JSON summary")
     def plan_cmd(from_, to, method, exercise, via, amplitude, hold_s, periodic, segments, duration, weights,
-                 limits_file, scheme, intervals, free_time, out, knee_deg, model_file, as_json):
+                 limits_file, scheme, intervals, free_time, symbolic, compile_, out, knee_deg, model_file, as_json):
         """Optimal path (thesis 6.3 key-point spline, or direct collocation) -> exercise plan.
 
         The ligament costs and limits are those of the model (--knee, --model); the plan records
@@ -341,7 +365,8 @@ def register(group) -> None:
         summary = run_plan(start, end, method, segments, duration, weight_map, out, model=model,
                            exercise=exercise, via=via_points, amplitude=amplitude_rad,
                            hold_s=hold_s, limits=limits, scheme=scheme, intervals=intervals, free_time=free_time,
-                           periodic=periodic, model_file=model_file)
+                           periodic=periodic, model_file=model_file, progress=not as_json,
+                           compiled=not symbolic, build_compiled=compile_)
         if as_json:
             from anklerehab.output import emit_json
             emit_json(summary)
