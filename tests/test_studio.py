@@ -223,6 +223,20 @@ def test_studio_command_prints_a_loopback_url_with_a_token(tmp_path):
         conn.request("GET", "/", headers={"Cookie": f"anklerehab_studio_token={token}"})
         r = conn.getresponse()
         assert r.status == 200 and b"<html" in r.read().lower()
+        # viser's own internal port (any other listening port of the process) refuses what did not
+        # come through the gate, page and websocket alike, even with the token
+        import psutil
+
+        ports = {c.laddr.port for c in psutil.Process(proc.pid).net_connections(kind="tcp")
+                 if c.status == psutil.CONN_LISTEN} - {port}
+        assert ports, "the viewer's internal port was not found"
+        for internal in ports:
+            for headers in ({}, {"Cookie": f"anklerehab_studio_token={token}"},
+                            {"Upgrade": "websocket", "Connection": "Upgrade", "Sec-WebSocket-Version": "13",
+                             "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ=="}):
+                conn = http.client.HTTPConnection("127.0.0.1", internal, timeout=5)
+                conn.request("GET", "/", headers=headers)
+                assert conn.getresponse().status == 403, (internal, headers)
     finally:
         proc.terminate()
         proc.wait(timeout=20)

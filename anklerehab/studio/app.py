@@ -77,8 +77,9 @@ class Studio:
         except ImportError:
             raise AnkleRehabError("studio: the viser package is missing; install the studio extra: "
                                   "pip install 'anklerehab[studio]'") from None
-        from anklerehab.studio.gate import TokenGate
+        from anklerehab.studio.gate import TokenGate, guard_viewer_server
 
+        guard_viewer_server()     # viser's internal port answers only requests forwarded by the gate
         self.viser = viser
         # viser prints its own (internal, tokenless) address to stdout: not for the user, who gets the gate's
         with contextlib.redirect_stdout(io.StringIO()):

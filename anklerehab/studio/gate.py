@@ -10,7 +10,10 @@ local process or web page could connect and edit the user's files. The gate chec
 - or that cookie; anything else gets ``403 Forbidden`` and never reaches viser;
 - the ``Host`` header must be 127.0.0.1 or localhost at the gate's port (no DNS rebinding);
 - plain HTTP requests are forwarded with ``Connection: close``, so every request opens a new
-  connection and is checked (a kept-alive connection cannot smuggle unchecked requests).
+  connection and is checked (a kept-alive connection cannot smuggle unchecked requests);
+- viser's own internal port refuses everything that did not come through the gate: the gate adds
+  ``GATE_HEADER`` with this process's secret to every forwarded request (a client's own copy is
+  dropped), and :func:`guard_viewer_server` makes viser's server answer 403 without it.
 """
 from __future__ import annotations
 
@@ -28,6 +31,42 @@ HEAD_LIMIT = 64 * 1024      # bytes of a request head; more is refused
 HEAD_TIMEOUT_S = 10.0       # a client must send its request head within this
 CONNECT_TIMEOUT_S = 5.0     # to the viewer on the internal port
 LOOPBACK = "127.0.0.1"
+#: the header by which the viewer's internal port knows a request came through the gate
+GATE_HEADER = "X-Anklerehab-Studio-Gate"
+#: this process's gate secret (never leaves the process: the gate writes it, the viewer checks it)
+GATE_SECRET = secrets.token_urlsafe(32)
+
+
+def _gated(process_request):
+    """websockets' ``process_request`` hook that refuses (403) a request without the gate's secret."""
+    from http import HTTPStatus
+
+    def check(connection, request):
+        if not hmac.compare_digest(request.headers.get(GATE_HEADER, ""), GATE_SECRET):
+            return connection.respond(HTTPStatus.FORBIDDEN, "forbidden: open the studio through its printed URL\n")
+        return process_request(connection, request) if process_request is not None else None
+
+    return check
+
+
+_guarded = False
+
+
+def guard_viewer_server() -> None:
+    """Make every websockets server this process starts (viser's, the only one here) refuse requests
+    that did not come through a gate; viser offers no hook of its own. Idempotent."""
+    global _guarded
+    if _guarded:
+        return
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+
+    def serve(*args, process_request=None, **kwargs):
+        return original(*args, process_request=_gated(process_request), **kwargs)
+
+    ws_server.serve = serve
+    _guarded = True
 
 
 def new_token() -> str:
@@ -178,9 +217,11 @@ class TokenGate:
             writer.write(_response("502 Bad Gateway", body=b"the studio's viewer is not running\n"))
             return
         upgrade = any(k.lower() == "upgrade" for k, _ in headers)
-        kept = [(k, v) for k, v in headers if upgrade or k.lower() not in ("connection", "keep-alive")]
+        kept = [(k, v) for k, v in headers if (upgrade or k.lower() not in ("connection", "keep-alive"))
+                and k.lower() != GATE_HEADER.lower()]
         if not upgrade:
             kept.append(("Connection", "close"))
+        kept.append((GATE_HEADER, GATE_SECRET))
         out = [f"{method} {target} HTTP/1.1"] + [f"{k}: {v}" for k, v in kept]
         up_writer.write(("\r\n".join(out) + "\r\n\r\n").encode("latin-1"))
 
