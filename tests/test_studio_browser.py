@@ -215,6 +215,16 @@ def test_plan_view_animates_the_plan(page, studio):
     q = studio.plan.q_at(round(0.5 * t_end, 2))
     want = f"theta_a = {np.degrees(q[0]):.2f} deg"
     wait_for(lambda: abs(studio.q[0] - q[0]) < 1e-9, "the foot to follow the plan's time")
+    # the platform follows the foot: its drawn links have the platform's inverse-kinematics lengths at
+    # the foot's orientation (XYZ Euler angles of R_G_foot, the end effector the foot is strapped to)
+    from biomech.kinematics import euler_xyz_from_R_np
+    from robot_interface.platform import default_platform
+
+    R = np.asarray(studio.session.model.f_foot_rotation(studio.q))
+    links = np.asarray(studio.platform_handle.points)[:4]
+    drawn = np.linalg.norm(links[:, 1] - links[:, 0], axis=1)
+    assert np.allclose(drawn, default_platform().lengths(euler_xyz_from_R_np(R)), atol=1e-9)
+    assert np.ptp(drawn) > 1e-3                                      # a tilted platform: the links differ
     dismiss_notices(page)
     time.sleep(0.5)
     screenshot(page, "studio_plan.png")

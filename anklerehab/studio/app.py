@@ -144,6 +144,14 @@ class Studio:
                             position=tuple(np.asarray(s.model.x_E0, float)))
         scene.add_box("/foot/footplate", dimensions=(0.12, 0.26, 0.006), color=(90, 90, 110), opacity=0.35,
                       position=tuple(np.asarray(s.model.x_E0, float) + np.array([0.0, 0.03, 0.004])))
+        # the 4-link platform (robot_interface.platform, Table 3.5) in G: robot frame less its nominal centre
+        # of rotation, which sits at the ankle; the end effector turns with the foot strapped to it
+        from robot_interface.platform import default_platform
+
+        g = default_platform().data.geometry
+        self._base_G = np.asarray(g.base_points, float) - np.asarray(g.centre, float)
+        self._ee_G0 = np.asarray(g.platform_points, float) - np.asarray(g.centre, float)
+        self.platform_handle = None
         q = ca.SX.sym("q", 2)
         zero = ca.DM.zeros(3)
         self._f_body = ca.Function("body_poses", [q], [axes.R_G_talus(q), axes.transform_point_talus(q, zero),
@@ -174,6 +182,7 @@ class Studio:
             for a, b in zip(pts[:-1], pts[1:]):
                 segs.append([a, b])
                 cols.append([c, c])
+        self._pose_platform(T["foot"][0])
         points, colours = np.array(segs), np.array(cols, np.uint8)
         if self.elements_handle is None:
             self.elements_handle = self.server.scene.add_line_segments("/elements", points=points, colors=colours,
@@ -181,6 +190,25 @@ class Studio:
         else:
             self.elements_handle.points = points
             self.elements_handle.colors = colours
+
+    def platform_segments(self, R_G_foot) -> np.ndarray:
+        """The platform's line segments (k x 2 x 3, m, G) with the end effector at the foot's rotation:
+        the four links base -> end-effector joint, the end-effector and the base outlines."""
+        ee = self._ee_G0 @ np.asarray(R_G_foot, float).T
+        order = [0, 2, 3, 1]                       # around the polygon (as robot picture draws it)
+        links = [[b, e] for b, e in zip(self._base_G, ee)]
+        plate = [[ee[order[i]], ee[order[(i + 1) % 4]]] for i in range(4)]
+        base = [[self._base_G[order[i]], self._base_G[order[(i + 1) % 4]]] for i in range(4)]
+        return np.array(links + plate + base)
+
+    def _pose_platform(self, R_G_foot) -> None:
+        segs = self.platform_segments(R_G_foot)
+        colours = np.array([[(90, 90, 90)] * 2] * 4 + [[(40, 70, 160)] * 2] * 4 + [[(150, 150, 150)] * 2] * 4, np.uint8)
+        if self.platform_handle is None:
+            self.platform_handle = self.server.scene.add_line_segments("/platform", points=segs, colors=colours,
+                                                                       thickness=5.0, thickness_units="screen")
+        else:
+            self.platform_handle.points = segs
 
     # ---- GUI ---------------------------------------------------------------------------------------------
     def _build_gui(self) -> None:
