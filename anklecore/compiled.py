@@ -262,7 +262,8 @@ def cached_object(name: str, key: str, build: Callable[[], Any], cache_dir: str 
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
-    except (OSError, pickle.PicklingError, TypeError) as exc:  # the cache is an optimisation only
+    except Exception as exc:  # noqa: BLE001  the cache is an optimisation only (casadi raises a bare
+        # Exception for an SX object that something cached on the model, e.g. a symbolic helper)
         log.debug("%s: not cached (%s)", name, exc)
     return obj
 
