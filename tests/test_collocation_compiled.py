@@ -104,3 +104,19 @@ def test_plan_command_shows_progress_unless_json_or_quiet(capsys, tmp_path, flag
         import json
         summary = json.loads(out)
         assert summary["success"] and summary["plan"].endswith("p.json")
+
+
+def test_a_model_without_its_compiled_library_is_solved_symbolically_unless_asked(model, platform, tmp_path, caplog):
+    """``build_missing=False`` (the CLI without --compile): an empty cache gives the symbolic problem and
+    a notice, nothing compiled; asked to build, the compiled problem; then the cached library is used."""
+    import logging
+
+    ex, settings = EXERCISES["point_to_point"], C.CollocationSettings(n_intervals=N)
+    with caplog.at_level(logging.INFO, logger="optimize.collocation_compiled"):
+        lazy = CC.compiled_problem(model, platform, ex, settings, cache_dir=tmp_path, build_missing=False)
+    assert type(lazy) is C.CollocationProblem and "not built yet" in caplog.text
+    assert not list(tmp_path.glob("collocation_nodes_*.so"))
+    built = CC.compiled_problem(model, platform, ex, settings, cache_dir=tmp_path, build_missing=True)
+    assert isinstance(built, CC.CompiledCollocationProblem) and list(tmp_path.glob("collocation_nodes_*.so"))
+    again = CC.compiled_problem(model, platform, ex, settings, cache_dir=tmp_path, build_missing=False)
+    assert isinstance(again, CC.CompiledCollocationProblem)
