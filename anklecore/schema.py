@@ -133,6 +133,25 @@ class Problem:
     text: str
 
 
+def _relevance_as_text(error) -> tuple:
+    """jsonschema's relevance key (exceptions.by_relevance) with the path entries compared as text."""
+    return (-len(error.path), tuple(str(p) for p in error.path), error.validator not in ("anyOf", "oneOf"),
+            not error._matches_type())
+
+
+def best_error(errors):
+    """jsonschema's best match of ``errors``; its relevance key compares error paths, which fails for a
+    str and an int at the same place (a mapping key against a list index, from two anyOf branches):
+    then the paths are ranked as text."""
+    import jsonschema
+
+    errors = list(errors)
+    try:
+        return jsonschema.exceptions.best_match(iter(errors))
+    except TypeError:
+        return jsonschema.exceptions.best_match(iter(errors), key=_relevance_as_text)
+
+
 def first_problem(data: Any, schema: Mapping, file: str = "<data>") -> Problem | None:
     """The first non-finite number of ``data``, else jsonschema's best match against ``schema``,
     else None. A document nested too deeply for the validator is a ``DataFileError``."""
@@ -143,9 +162,10 @@ def first_problem(data: Any, schema: Mapping, file: str = "<data>") -> Problem |
     import jsonschema
 
     try:
-        error = jsonschema.exceptions.best_match(_validator(json.dumps(schema, sort_keys=True)).iter_errors(data))
+        errors = list(_validator(json.dumps(schema, sort_keys=True)).iter_errors(data))
     except RecursionError:
         raise DataFileError(f"{file}: nested too deeply") from None
+    error = best_error(errors)
     if error is None:
         return None
     field, text = _describe(error)

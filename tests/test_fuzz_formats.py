@@ -136,3 +136,19 @@ def test_limits_schema_names_the_allowed_range(formats, workdir):
     path.write_text("range_deg: {ankle: [-20, 400]}\n")
     with pytest.raises(DataFileError, match=r"range_deg/ankle/1' = 400: outside the allowed range \[-180, 180\] deg"):
         formats["limits"].loader(path)
+
+
+def test_errors_at_a_key_and_an_index_of_the_same_place_do_not_crash_the_ranking():
+    """Found by `make fuzz` (limits file, seed 7, case 38048): jsonschema's best_match compared a str
+    with an int path entry (TypeError); anklecore.schema ranks such errors with the paths as text."""
+    import jsonschema
+
+    from anklecore import schema
+
+    as_list = jsonschema.Draft202012Validator({"properties": {"a": {"items": {"type": "number"}}}})
+    as_map = jsonschema.Draft202012Validator({"properties": {"a": {"additionalProperties": {"type": "number"}}}})
+    errors = list(as_list.iter_errors({"a": ["x"]})) + list(as_map.iter_errors({"a": {"k": "x"}}))
+    assert [list(e.path) for e in errors] == [["a", 0], ["a", "k"]]
+    with pytest.raises(TypeError):
+        jsonschema.exceptions.best_match(iter(errors))
+    assert schema.best_error(errors) in errors
