@@ -569,7 +569,12 @@ def impedance_problem(K: ArrayLike, B: ArrayLike) -> str | None:
             i, j = np.unravel_index(int(np.argmax(asym)), asym.shape)
             return (f"{name} is not symmetric: [{i}][{j}] = {M[i, j]:g} but [{j}][{i}] = {M[j, i]:g} {unit} "
                     f"(a non-symmetric impedance is not passive)")
-        eig = np.linalg.eigvalsh(0.5 * (M + M.T))
+        if np.max(np.abs(M)) > 1e3 * hi:   # far beyond any allowed eigenvalue (and M + M.T would overflow)
+            return f"{name} entry {np.max(np.abs(M)):g} {unit} is far above the allowed (0, {hi:g}] {unit}"
+        try:
+            eig = np.linalg.eigvalsh(0.5 * (M + M.T))
+        except np.linalg.LinAlgError:
+            return f"{name} {M.tolist()}: its eigenvalues cannot be computed; allowed (0, {hi:g}] {unit}"
         if eig[0] <= 0.0:
             return (f"{name} is not positive definite: eigenvalue {eig[0]:g} {unit}, allowed (0, {hi:g}] {unit} "
                     f"(diagonal {np.diag(M).tolist()})")

@@ -5,6 +5,7 @@ bench/fuzz.py (``make fuzz`` runs >= 100 000 of them); here hypothesis drives a 
 derandomised number per format so CI is reproducible."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -152,3 +153,15 @@ def test_errors_at_a_key_and_an_index_of_the_same_place_do_not_crash_the_ranking
     with pytest.raises(TypeError):
         jsonschema.exceptions.best_match(iter(errors))
     assert schema.best_error(errors) in errors
+
+
+def test_an_impedance_too_large_for_its_eigenvalues_is_refused_not_crashed():
+    """Found by `make fuzz` (plan file, seed 7, case 1459): entries near the float range made
+    eigvalsh fail (LinAlgError); such a matrix is refused by its size."""
+    from plans.format import impedance_problem
+
+    huge = np.diag([1e308, 1e308, 1e308])
+    huge[0, 1] = huge[1, 0] = 1.7e308
+    problem = impedance_problem(huge, np.eye(3))
+    assert problem is not None and problem.startswith("stiffness") and "far above" in problem
+    assert impedance_problem(100.0 * np.eye(3), np.eye(3)) is None
