@@ -135,6 +135,30 @@ def _flags(opt: str, flags: Sequence[str] | None) -> list[str]:
     return fl
 
 
+def _compile_source(source: str, lib: Path, cc: str, compiler: str, flags: Sequence[str], name: str,
+                    link: Sequence[str] = ()) -> Path:
+    """Compile C ``source`` into the shared library ``lib``: a unique temporary file in its folder,
+    renamed into place (atomic: concurrent callers never load a half-written library)."""
+    d = lib.parent
+    d.mkdir(parents=True, exist_ok=True)
+    fd, src = tempfile.mkstemp(suffix=".c", prefix=f".{name}_", dir=d)
+    tmp_lib = src[:-2] + ".so"
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(source)
+        res = subprocess.run([cc, *flags, src, "-o", tmp_lib, *link, "-lm"], capture_output=True, text=True)
+        if res.returncode != 0:
+            raise CompileError(f"{name}: {compiler} failed: {res.stderr.strip()[:500]}")
+        os.replace(tmp_lib, lib)
+    finally:
+        for p in (src, tmp_lib):
+            try:
+                os.unlink(p)
+            except FileNotFoundError:
+                pass
+    return lib
+
+
 def compile_library(f: ca.Function, *, derivatives: Derivatives = False, opt: str = "-O1",
                     cache_dir: str | os.PathLike | None = None, compiler: str | None = None,
                     flags: Sequence[str] | None = None, codegen: dict | None = None) -> Path:
@@ -163,23 +187,7 @@ def compile_library(f: ca.Function, *, derivatives: Derivatives = False, opt: st
     # one-off and possibly minutes long for the model's large functions: tell the person waiting
     log.info("compiling %s once (cached in %s)", f.name(), d)
     source = generate_source(f, derivatives, codegen)
-    d.mkdir(parents=True, exist_ok=True)
-    fd, src = tempfile.mkstemp(suffix=".c", prefix=f".{f.name()}_", dir=d)
-    tmp_lib = src[:-2] + ".so"
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(source)
-        res = subprocess.run([cc, *fl, src, "-o", tmp_lib, "-lm"], capture_output=True, text=True)
-        if res.returncode != 0:
-            raise CompileError(f"{f.name()}: {compiler} failed: {res.stderr.strip()[:500]}")
-        os.replace(tmp_lib, lib)  # atomic: concurrent callers never load a half-written library
-    finally:
-        for p in (src, tmp_lib):
-            try:
-                os.unlink(p)
-            except FileNotFoundError:
-                pass
-    return lib
+    return _compile_source(source, lib, cc, compiler, fl, f.name())
 
 
 def compile_generated(name: str, key: str, generate: Callable[[], str], *, link: Sequence[str | os.PathLike] = (),
@@ -208,23 +216,7 @@ def compile_generated(name: str, key: str, generate: Callable[[], str], *, link:
         raise NotCompiledYet(f"{name}: not compiled yet ({lib.name} is not in {d})")
     log.info("compiling %s once (cached in %s)", name, d)
     source = generate()
-    d.mkdir(parents=True, exist_ok=True)
-    fd, src = tempfile.mkstemp(suffix=".c", prefix=f".{name}_", dir=d)
-    tmp_lib = src[:-2] + ".so"
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(source)
-        res = subprocess.run([cc, *fl, src, "-o", tmp_lib, *link, "-lm"], capture_output=True, text=True)
-        if res.returncode != 0:
-            raise CompileError(f"{name}: {compiler} failed: {res.stderr.strip()[:500]}")
-        os.replace(tmp_lib, lib)
-    finally:
-        for p in (src, tmp_lib):
-            try:
-                os.unlink(p)
-            except FileNotFoundError:
-                pass
-    return lib
+    return _compile_source(source, lib, cc, compiler, fl, name, link)
 
 
 #: set to 0 to build every object afresh instead of loading it from the cache (cached_object)
