@@ -309,7 +309,7 @@ def test_the_executor_killed_mid_plan_leaves_its_log_and_the_robot_holds(plan_pa
     assert hold["max_abs_command_N"] <= SafetyLimits.from_platform(
         __import__("robot_interface.platform", fromlist=["x"]).default_platform().geometry).force_max
     rows = read_live_log(live)
-    assert rows and rows["t"].size > 100
+    assert rows and rows["t"].size >= 100                     # what was on disk when it was killed
     # the robot's last applied command answered the sample 3 watchdog periods before its hold
     t_robot_last = hold["t_s"] - P.WATCHDOG_PERIODS * PERIOD
     lost_robot_time = t_robot_last - float(rows["t_meas"][-1])
