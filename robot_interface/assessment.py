@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from anklecore.errors import AnkleRehabError, require_finite
-from robot_interface.foot_pose import foot_pose_expression, platform_wrench
+from robot_interface.foot_pose import foot_pose_and_wrench
 
 #: assessment directions: unit vectors in (theta_a, theta_s), plantarflexion and inversion positive
 _S = 1.0 / math.sqrt(2.0)
@@ -240,7 +240,7 @@ def measurement_function(model, platform, dynamics, gn_steps: int = 3, strap_sti
     tau_int, q guess, actuator lengths) -> (wrench on the foot about the centre, q, joint moments of
     the wrench, the model's ligament tensions at q with its nominal parameters).
 
-    q: robot_interface.foot_pose.foot_pose_expression (the executor's estimate too) about the robot's
+    q and the wrench: robot_interface.foot_pose.foot_pose_and_wrench (the executor's estimate too) about the robot's
     nominal centre: the foot's rotation AND translation, the strap's twist and translation under the
     measured wrench, the platform's inverse kinematics of that pose, matched to the measured actuator
     lengths. The pure rotation about the centre that the forward kinematics assumes (theta) puts the
@@ -251,9 +251,8 @@ def measurement_function(model, platform, dynamics, gn_steps: int = 3, strap_sti
     n = platform.geometry.n_links
     th, F, tau, q0 = ca.SX.sym("theta", 3), ca.SX.sym("F", n), ca.SX.sym("tau", 3), ca.SX.sym("q0", 2)
     lengths = ca.SX.sym("lengths", n)
-    w = platform_wrench(platform, dynamics, th, F, tau)
-    q = foot_pose_expression(model, platform, th, w, q0, lengths, ca.DM(platform.geometry.centre), gn_steps,
-                             strap_stiffness, strap_translational_stiffness)
+    w, q = foot_pose_and_wrench(model, platform, dynamics, th, F, tau, q0, lengths, ca.DM(platform.geometry.centre),
+                                gn_steps, strap_stiffness, strap_translational_stiffness)
     t_lig = model.f_static(q, ca.DM(model.p_nominal))[0]
     return ca.Function("assessment_measurement", [th, F, tau, q0, lengths],
                        [w, q, joint_moment_expression(model, q, w), t_lig],

@@ -633,6 +633,16 @@ class Platform:
             ["theta", "centre"], ["l", "J", "J_omega", "L_hat", "ujoint", "sjoint_ac"])
         self.f_ik_jacobian = ca.Function("platform_ik_jacobian", [theta, centre], [l, J],
                                          ["theta", "centre"], ["l", "J"])
+        # A general end-effector pose: the rotation theta about the centre AND a translation. The
+        # centre alone cannot carry a translation: at theta = 0 the points sit at P whatever the centre.
+        translation = ca.SX.sym("translation", 3)
+        r_pose = ca.repmat(translation, 1, n) + RAP            # P_i' - centre
+        L_pose = ca.repmat(centre, 1, n) + r_pose - B
+        l_pose = ca.sqrt(ca.sum1(L_pose * L_pose)).T
+        self.f_pose_links = ca.Function(
+            "platform_pose_links", [theta, centre, translation],
+            [l_pose, (L_pose / ca.repmat(l_pose.T, 3, 1)).T, r_pose.T],
+            ["theta", "centre", "translation"], ["l", "L_hat", "r_from_centre"])
         self._L_sym = L
 
     def ujoint_mount(self, i: int) -> np.ndarray:

@@ -124,12 +124,10 @@ def test_calibration_recovers_the_perturbed_patient(assessed, model, capsys):
     assert np.all(after <= 0.5 * before), (before, after)
 
 
-@pytest.mark.xfail(strict=True, reason="CFL (inversion, shared with LTaCL and ATCL) is called identifiable but "
-                   "its 4 % perturbation is only reduced to ~2.1 % (3.2 % before the calibration modelled the "
-                   "ligaments' relaxation during the holds): the foot-pose estimate is still ~0.1 deg short in "
-                   "inversion and the measured subtalar moment 0.04-0.1 N m above the tissue's at the true pose; "
-                   "the statistics do not include these systematic errors")
 def test_every_identifiable_perturbation_is_halved(assessed, capsys):
+    """The must-show. It failed for the CFL (4 % -> 2.1 %) while the foot-pose estimate modelled the
+    foot's translation as a shift of the platform's centre of rotation, which at theta = 0 moves
+    nothing (0.1 deg short at 20 deg inversion, 0.7 N of CFL tension)."""
     out, s, patient = assessed
     report = _errors(_calibrate(assessed, capsys), patient)
     for name, (ident, err0, err) in report.items():

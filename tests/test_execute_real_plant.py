@@ -188,7 +188,7 @@ def test_tension_estimate_error_is_reported_and_covered_by_the_margin(plan_path,
     assert err["covered_by_margin"] and err["max"] < lim["margin_N"]
     assert 0.0 <= err["rms"] <= err["max"]
     pose = s["pose_estimate_error_deg"]
-    assert max(pose["theta_a"]["max"], pose["theta_s"]["max"]) < 0.2, pose
+    assert max(pose["theta_a"]["max"], pose["theta_s"]["max"]) < 0.03, pose
     # the same log, the rotation-only estimate: the model's steady state at q from theta alone
     log = dict(np.load(tmp_path / "log.npz"))
     true = log["ligament_tension_true"]
