@@ -212,6 +212,43 @@ def _finite_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= 1e308
 
 
+def minimum_move_time(distance_rad: float, velocity_max: float, acceleration_max: float, from_rest: bool) -> float:
+    """(s) the shortest time a joint can move ``distance_rad`` under |q̇| <= velocity_max; from rest to
+    rest also under |q̈| <= acceleration_max (bang-bang, with a coast at the top speed when it is reached)."""
+    d = abs(float(distance_rad))
+    if not from_rest:
+        return d / velocity_max
+    if d <= velocity_max ** 2 / acceleration_max:
+        return 2.0 * math.sqrt(d / acceleration_max)
+    return d / velocity_max + velocity_max / acceleration_max
+
+
+def check_reachable(exercise: "Exercise", limits: "Limits", free_time: bool = False,
+                    duration_bounds_s: tuple[float, float] | None = None) -> None:
+    """Refuse, before any solve, an exercise whose waypoints no motion within the velocity and
+    acceleration limits can reach in their times: a necessary condition, per joint and segment (a rest
+    to rest move, the first and last waypoint of a non-cyclic two-waypoint exercise, also under the
+    acceleration limit). Without it Ipopt spends minutes proving infeasibility. ``free_time``: checked
+    at the longest allowed duration."""
+    T = float(duration_bounds_s[1]) if free_time and duration_bounds_s else float(exercise.duration_s)
+    pts = exercise.points
+    fr = [w[0] for w in exercise.waypoints]
+    rest_to_rest = not exercise.cyclic and len(pts) == 2
+    for k in range(len(pts) - 1):
+        end = min(fr[k + 1], 1.0 - exercise.hold_fraction)
+        dt = (end - fr[k]) * T
+        for j, joint in enumerate(("theta_a", "theta_s")):
+            need = minimum_move_time(pts[k + 1, j] - pts[k, j], limits.velocity_max_rad_s,
+                                     limits.acceleration_max_rad_s2, rest_to_rest)
+            if dt < need * (1.0 - 1e-6):
+                raise AnkleRehabError(
+                    f"exercise: {joint} from {math.degrees(pts[k, j]):.1f} to {math.degrees(pts[k + 1, j]):.1f} deg "
+                    f"in {dt:.3g} s is unreachable: it needs at least {need:.3g} s at the velocity limit "
+                    f"{math.degrees(limits.velocity_max_rad_s):.4g} deg/s"
+                    + (f" and acceleration limit {math.degrees(limits.acceleration_max_rad_s2):.4g} deg/s^2"
+                       if rest_to_rest else "") + "; give a longer duration or wider limits")
+
+
 def limits_from_mapping(data, model, where: str = "limits") -> Limits:
     """Limits from a mapping as a limits file holds it (angles in degrees), e.g.
     ``{velocity_max_deg_s: 30, ligament_force_max_N: {ATaFL: 40}, range_deg: {ankle: [-20, 30]}}``;
@@ -810,15 +847,17 @@ class CollocationProblem:
     #: called as progress(iteration, objective, constraint violation) at each Ipopt iteration (None: quiet)
     progress = None
 
-    def _check_solve_arguments(self, exercise, weights):
-        """(exercise, weights) of a solve: the problem's exercise by default, same structure checked;
-        Table 6.3's weights of this model's elements by default."""
+    def _check_solve_arguments(self, exercise, weights, limits):
+        """(exercise, weights) of a solve: the problem's exercise by default, same structure checked and
+        reachable within ``limits`` (:func:`check_reachable`); Table 6.3's weights of this model's
+        elements by default."""
         ex = self.exercise if exercise is None else exercise
         if len(ex.waypoints) != len(self.exercise.waypoints) or ex.cyclic != self.exercise.cyclic \
                 or ex.hold_fraction != self.exercise.hold_fraction \
                 or [w[0] for w in ex.waypoints] != [w[0] for w in self.exercise.waypoints]:
             raise AnkleRehabError("exercise: a different structure (waypoint count/timing, cyclic, hold) needs a new "
                                   "CollocationProblem; only the waypoint values and the duration can change")
+        check_reachable(ex, limits, self.settings.free_time, self.settings.duration_bounds_s)
         if weights is None:
             from optimize.spline_problem import TABLE_6_3_WEIGHTS  # noqa: PLC0415
             weights = {k: v for k, v in TABLE_6_3_WEIGHTS.items() if k in self.names}
@@ -826,7 +865,7 @@ class CollocationProblem:
 
     def solve(self, exercise: Exercise | None = None, limits: Limits = Limits(), weights: Mapping[str, float] | None = None,
               p=None, warm_start: bool = True) -> CollocationResult:
-        ex, weights = self._check_solve_arguments(exercise, weights)
+        ex, weights = self._check_solve_arguments(exercise, weights, limits)
         self._set_parameters(ex, limits, weights, p, ex.duration_s)
         warm = bool(warm_start and self._last is not None)
         if self._solver_mode[1] != warm:

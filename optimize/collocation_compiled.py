@@ -281,7 +281,7 @@ class CompiledCollocationProblem(C.CollocationProblem):
 
     def solve(self, exercise: C.Exercise | None = None, limits: C.Limits = C.Limits(),
               weights: Mapping[str, float] | None = None, p=None, warm_start: bool = True) -> C.CollocationResult:
-        ex, weights = self._check_solve_arguments(exercise, weights)
+        ex, weights = self._check_solve_arguments(exercise, weights, limits)
         pvec = self._vector(self._parameter_values(ex, limits, weights, p, ex.duration_s), "p_", self._np)
         lbg, ubg = (np.asarray(v, float).ravel() for v in self._nlp["nlp_bounds"](pvec))
         wv = pvec[self._idx["p_W"]]

@@ -189,12 +189,41 @@ def test_cli_collocation_plan_for_20_10_is_loadable(tmp_path):
     assert plan["provenance"]["solver"]["exact_law"]["ligament_smoothing"] > 0
 
 
-def test_a_plan_that_did_not_converge_is_not_written(tmp_path, model):
+def test_a_plan_that_did_not_converge_is_not_written(tmp_path, model, monkeypatch):
+    import functools
+
     from anklecore.errors import SolverError
     from anklerehab.commands.plan import run_plan
     out = tmp_path / "plan.json"
-    # 22 deg in 0.3 s needs more than the 60 deg/s velocity limit: infeasible
+    # Ipopt stopped after 2 iterations: not converged, nothing written
+    monkeypatch.setattr(C, "CollocationSettings", functools.partial(C.CollocationSettings, max_iter=2))
     with pytest.raises(SolverError, match="did not converge"):
+        run_plan((0.0, 0.0), (math.radians(20), math.radians(10)), method="collocation", duration=2.0,
+                 out=out, model=model, plots=False)
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_an_unreachable_move_is_refused_before_the_solve(tmp_path, model):
+    from anklecore.errors import AnkleRehabError
+    from anklerehab.commands.plan import run_plan
+    out = tmp_path / "plan.json"
+    # 20 deg in 0.3 s needs more than the 60 deg/s velocity limit (and 600 deg/s^2: >= 0.433 s)
+    with pytest.raises(AnkleRehabError, match=r"theta_a from 0.0 to 20.0 deg in 0.3 s is unreachable: it needs at least 0.433 s"):
         run_plan((0.0, 0.0), (math.radians(20), math.radians(10)), method="collocation", duration=0.3,
                  out=out, model=model)
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("distance_deg", [1.0, 6.0, 20.0, 60.0])
+def test_minimum_move_time_is_the_bang_bang_motion(distance_deg):
+    v, a = math.radians(60.0), math.radians(600.0)
+    d = math.radians(distance_deg)
+    T = C.minimum_move_time(d, v, a, from_rest=True)
+    # the fastest rest-to-rest motion: full acceleration, coast at the top speed if reached, full braking
+    t = np.linspace(0.0, T, 200001)
+    qd = np.minimum(np.minimum(a * t, a * (T - t)), v)
+    assert np.trapezoid(qd, t) == pytest.approx(d, rel=1e-6)
+    assert C.minimum_move_time(d, v, a, from_rest=False) == pytest.approx(d / v)
+    # no faster profile: a shorter time cannot cover d under both limits
+    t2 = np.linspace(0.0, 0.99 * T, 200001)
+    assert np.trapezoid(np.minimum(np.minimum(a * t2, a * (0.99 * T - t2)), v), t2) < d
