@@ -29,7 +29,7 @@ browser:
 	sh tests/install_browser.sh
 
 test: install-test browser
-	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --dist worksteal -q
 
 .PHONY: docs
 docs: install-test

@@ -222,7 +222,8 @@ def test_collocation_plans_for_the_platform_it_is_given(model):
     real = default_platform()
     slow = Platform(real.geometry.replace(speed_max=0.5 * real.speed_max), source="test: half-speed actuators")
     summary = run_plan((0.0, 0.0), (0.0, 0.0), method="collocation", exercise="dorsi_plantar",
-                       amplitude=(math.radians(15), 0.0), duration=3.0, model=model, platform=slow, plots=False)
+                       amplitude=(math.radians(15), 0.0), duration=3.0, model=model, platform=slow, plots=False,
+                       build_compiled=False)
     assert summary["success"]
     assert summary["actuator_speed_max_m_s"] == pytest.approx(slow.speed_max)
     assert summary["actuator_speed_peak_m_s"] <= slow.speed_max * (1 + 1e-3)

@@ -256,6 +256,7 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         limits = C.Limits() if limits is None else limits
         n_intervals = intervals if intervals is not None else max(8 * segments, 30, 10 * (len(ex.waypoints) - 1))
         settings = C.CollocationSettings(n_intervals=n_intervals, scheme=scheme, free_time=free_time)
+        C.check_reachable(ex, limits, free_time, settings.duration_bounds_s)   # before any build or compile
         report = _log_iteration if progress else None
         if compiled:
             from optimize.collocation_compiled import compiled_problem
