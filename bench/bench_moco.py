@@ -16,12 +16,13 @@ does; the printout says which). Both start from the same guess
 are scored by the same law: J = trapz(|τ|², t) on the mesh. Times: Moco's solver duration (its
 own clock, inside the child) and ours (solve; the NLP build printed apart).
 
-Measured (2 shared cores, N = 20): Moco 123 s, 363 iterations; ours 2.6 s, 15 iterations (build
-2.8 s): 48x on the solve, 23x with our build. The two reach different local optima from the same
-guess (the foot on its ligaments is a lightly damped oscillator and the least-effort motion swings
-with it): J Moco 0.003996, ours 0.004136 (+3.4 %); ours started from Moco's solution ends at
-0.004015 (+0.5 % from Moco's, path within 0.6 deg). At N = 8 (tests/test_moco_race.py) both reach
-the same optimum (J within 2 %, paths within 0.2 deg)."""
+Measured (2 shared cores, N = 20): Moco 123 s, 363 iterations; ours from the straight line 2.6 s,
+15 iterations (build 2.8 s). From the same straight-line guess the two reach different local optima
+(the foot on its ligaments is a lightly damped oscillator and the least-effort motion swings with
+it): J Moco 0.003996, ours 0.004136 (+3.4 %). So ours starts from its own solution on an N = 8 mesh
+(``COARSE_INTERVALS``; its build and solve are in our times): J 0.004015, +0.5 % from Moco's, the
+same optimum ours reaches when started from Moco's solution. At N = 8 (tests/test_moco_race.py)
+both reach the same optimum from the straight line (J within 2 %, paths within 0.2 deg)."""
 from __future__ import annotations
 
 import json
@@ -76,12 +77,22 @@ def moco_solve(model, osim_path, n_intervals: int, hessian: str = "limited-memor
     return out
 
 
-def ours_solve(model, n_intervals: int, smoothing: float = 3e-3, guess=None):
-    from optimize.torque_collocation import TorquePointToPoint
+def ours_solve(model, n_intervals: int, smoothing: float = 3e-3, guess=None, coarse_intervals: int = 0):
+    """Ours on N intervals: from ``guess`` or the straight line, or (``coarse_intervals`` > 0) from its
+    own solution on that coarser mesh (optimize.torque_collocation.solve_by_mesh_continuation)."""
+    from optimize.torque_collocation import TorquePointToPoint, solve_by_mesh_continuation
 
+    args = (np.deg2rad(START_DEG), np.deg2rad(TARGET_DEG), DURATION_S)
+    bounds = dict(v_max=V_MAX, tau_max=TAU_MAX, p=muscles_off(model))
+    if coarse_intervals:
+        return solve_by_mesh_continuation(model, n_intervals, *args, coarse_intervals=coarse_intervals,
+                                          ligament_smoothing=smoothing, tol=TOL, compiled=False, **bounds)
     pr = TorquePointToPoint(model, n_intervals, ligament_smoothing=smoothing, tol=TOL, compiled=False)
-    return pr.solve(np.deg2rad(START_DEG), np.deg2rad(TARGET_DEG), DURATION_S, v_max=V_MAX, tau_max=TAU_MAX,
-                    p=muscles_off(model), guess=guess)
+    return pr.solve(*args, guess=guess, **bounds)
+
+
+#: ours starts from its own solution on this mesh (a smarter guess for the same NLP; Moco has none)
+COARSE_INTERVALS = 8
 
 
 def race(n_intervals: int = 20, osim_dir=None) -> dict:
@@ -94,13 +105,16 @@ def race(n_intervals: int = 20, osim_dir=None) -> dict:
         osim_path = Path(osim_dir or tmp) / "ankle.osim"
         export_osim(model, osim_path)
         moco = moco_solve(model, osim_path, n_intervals)
-    ours = ours_solve(model, n_intervals, smoothing=0.0)  # the exact law, as Moco's model
+    coarse = COARSE_INTERVALS if n_intervals > COARSE_INTERVALS else 0
+    ours = ours_solve(model, n_intervals, smoothing=0.0, coarse_intervals=coarse)  # the exact law, as Moco's
     if not ours.success:  # the kink of the exact law at zero strain: the smoothed law inside the NLP
-        ours = ours_solve(model, n_intervals, smoothing=3e-3)
+        ours = ours_solve(model, n_intervals, smoothing=3e-3, coarse_intervals=coarse)
+    # ours from the straight line, as Moco starts (reported beside it)
+    direct = ours_solve(model, n_intervals, smoothing=ours.ligament_smoothing) if coarse else ours
     # the same problem? ours started from Moco's solution: a local optimum of both stays where it is
     from_moco = ours_solve(model, n_intervals, smoothing=ours.ligament_smoothing,
                            guess=(moco["q"], moco["qdot"], moco["tau"]))
-    return {"N": n_intervals, "ours": ours, "moco": moco, "ours_from_moco": from_moco,
+    return {"N": n_intervals, "ours": ours, "moco": moco, "ours_from_moco": from_moco, "ours_direct": direct,
             "J_ours": effort(ours.t, ours.tau), "J_moco": effort(moco["t"], moco["tau"])}
 
 
@@ -111,14 +125,20 @@ def main(n_intervals: int = 20) -> None:
           "min integral |tau|^2 (muscles off on both sides)")
     print(f"  Moco {moco['opensim_version']} (MocoCasADiSolver): {moco['status']}, {moco['iterations']} iterations, "
           f"solve {moco['solver_duration_s']:.2f} s (child process {moco['process_wall_s']:.1f} s)")
+    start = (f"from its N = {ours.coarse_intervals} solution ({ours.coarse_iterations} of the iterations, its build "
+             "and solve included)" if ours.coarse_intervals else "from the straight line")
     print(f"  ours (optimize.torque_collocation):   {ours.status}, {ours.iterations} iterations, "
           f"solve {ours.solve_time_s:.2f} s (NLP build {ours.build_time_s:.2f} s; ligament smoothing "
-          f"{ours.ligament_smoothing:g})")
+          f"{ours.ligament_smoothing:g}); {start}")
     print(f"  ratio Moco / ours (solve): {moco['solver_duration_s'] / ours.solve_time_s:.1f}x; "
           f"with our build: {moco['solver_duration_s'] / (ours.solve_time_s + ours.build_time_s):.1f}x")
     print(f"  cost J = trapz(|tau|^2): Moco {r['J_moco']:.6g} (its own objective {moco['objective']:.6g}), "
           f"ours {r['J_ours']:.6g}, difference {100 * (r['J_moco'] - r['J_ours']) / r['J_ours']:+.2f} %")
     print(f"  largest difference of the paths: {np.rad2deg(np.abs(moco['q'] - ours.q).max()):.3f} deg")
+    d = r["ours_direct"]
+    if d is not ours:
+        print(f"  ours from the straight line (Moco's guess): {d.status}, {d.iterations} iterations, solve "
+              f"{d.solve_time_s:.2f} s, J {d.cost:.6g} ({100 * (r['J_moco'] - d.cost) / d.cost:+.2f} % Moco vs it)")
     fm = r["ours_from_moco"]
     print(f"  ours started from Moco's solution: {fm.status}, {fm.iterations} iterations, J {fm.cost:.6g} "
           f"({100 * (fm.cost - r['J_moco']) / r['J_moco']:+.3f} % from Moco's), path moved "

@@ -37,6 +37,8 @@ class TorqueResult:
     build_time_s: float
     solve_time_s: float
     ligament_smoothing: float = 0.0  # strain width of the ligament law inside the NLP (0: exact)
+    coarse_intervals: int = 0  # > 0: started from the solution on this coarser mesh (solve_by_mesh_continuation)
+    coarse_iterations: int = 0  # its Ipopt iterations (included in ``iterations``; its times in the times)
 
 
 def effort(t, tau) -> float:
@@ -122,3 +124,35 @@ class TorquePointToPoint:
         return TorqueResult(t, Xv[:, 0:2], Xv[:, 2:4], Uv, effort(t, Uv), int(st["iter_count"]),
                             str(st["return_status"]), bool(st["success"]), self.build_time_s, solve_time,
                             self.ligament_smoothing)
+
+
+def _resampled(result: TorqueResult, n_intervals: int):
+    """(q, q̇, τ) of ``result`` linearly interpolated onto n_intervals equal intervals."""
+    t = np.linspace(result.t[0], result.t[-1], n_intervals + 1)
+    return tuple(np.column_stack([np.interp(t, result.t, v[:, j]) for j in range(v.shape[1])])
+                 for v in (result.q, result.qdot, result.tau))
+
+
+def solve_by_mesh_continuation(model, n_intervals: int, start, target, duration_s: float, *,
+                               coarse_intervals: int = 8, **options) -> TorqueResult:
+    """The N-interval problem started from its own solution on a coarse mesh (interpolated), not from
+    the straight line: a smarter initial guess for the same NLP. The foot on its ligaments is a lightly
+    damped oscillator, and from the straight line Ipopt can settle in a local optimum of the fine mesh
+    whose swing is out of phase (seen at N = 20: J 3.5 % above Moco's; from the coarse solution 0.5 %).
+    ``options``: TorquePointToPoint's (ligament_smoothing, tol, ...) and solve's (v_max, tau_max,
+    q_bounds, p). The returned times and iterations include the coarse problem's."""
+    build_keys = ("ligament_smoothing", "tol", "max_iter", "compiled", "hessian")
+    build = {k: v for k, v in options.items() if k in build_keys}
+    solve = {k: v for k, v in options.items() if k not in build_keys}
+    fine = TorquePointToPoint(model, n_intervals, **build)
+    if coarse_intervals <= 0 or coarse_intervals >= n_intervals:
+        return fine.solve(start, target, duration_s, **solve)
+    coarse = TorquePointToPoint(model, coarse_intervals, **build).solve(start, target, duration_s, **solve)
+    if not coarse.success:
+        return fine.solve(start, target, duration_s, **solve)
+    r = fine.solve(start, target, duration_s, guess=_resampled(coarse, n_intervals), **solve)
+    from dataclasses import replace
+
+    return replace(r, iterations=r.iterations + coarse.iterations, build_time_s=r.build_time_s + coarse.build_time_s,
+                   solve_time_s=r.solve_time_s + coarse.solve_time_s, coarse_intervals=int(coarse_intervals),
+                   coarse_iterations=coarse.iterations)
