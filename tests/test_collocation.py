@@ -63,8 +63,11 @@ def test_warm_re_solve_for_a_new_target_and_velocity_limit(solved):
 
 def test_infeasible_limits_are_reported_not_returned_as_success(solved):
     pr, _ = solved
-    # 0.05 rad/s cannot cover 33 deg in 2 s
-    r = pr.solve(limits=C.Limits(velocity_max_rad_s=0.05), weights=W, warm_start=False)
+    # 0.05 rad/s cannot cover 30 deg in 2 s: refused before the solve (check_reachable)
+    with pytest.raises(AnkleRehabError, match="theta_a from 0.0 to 30.0 deg in 2 s is unreachable: it needs at least 10.5 s"):
+        pr.solve(limits=C.Limits(velocity_max_rad_s=0.05), weights=W, warm_start=False)
+    # a jerk of 0.01 rad/s^3 moves a resting foot by at most j T^3 / 32 = 2.5 mrad in 2 s: Ipopt's verdict
+    r = pr.solve(limits=C.Limits(jerk_max_rad_s3=0.01), weights=W, warm_start=False)
     assert not r.success and r.status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
