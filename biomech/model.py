@@ -225,6 +225,10 @@ class AnkleModel:
             v = self.__dict__[f.name]
             state[f.name] = _Deferred(v.serialize()) if isinstance(v, ca.Function) else v
         state["_smoothing_variants"] = {}
+        # the anatomy (meshes, read-only mapping proxies) is not stored: only models on the package's
+        # default anatomy are disk-cached (a subject's are built), and its users fall back to
+        # geometry.anatomy.load_default_anatomy when a model has none
+        state["anatomy"] = None
         return (_restore_model, (state,))
 
     def __getattribute__(self, name):
