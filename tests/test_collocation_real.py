@@ -199,7 +199,7 @@ def test_a_plan_that_did_not_converge_is_not_written(tmp_path, model, monkeypatc
     monkeypatch.setattr(C, "CollocationSettings", functools.partial(C.CollocationSettings, max_iter=2))
     with pytest.raises(SolverError, match="did not converge"):
         run_plan((0.0, 0.0), (math.radians(20), math.radians(10)), method="collocation", duration=2.0,
-                 out=out, model=model, plots=False, build_compiled=False)
+                 out=out, model=model, plots=False)
     assert not out.exists() and not list(tmp_path.iterdir())
 
 

@@ -222,8 +222,24 @@ def test_collocation_plans_for_the_platform_it_is_given(model):
     real = default_platform()
     slow = Platform(real.geometry.replace(speed_max=0.5 * real.speed_max), source="test: half-speed actuators")
     summary = run_plan((0.0, 0.0), (0.0, 0.0), method="collocation", exercise="dorsi_plantar",
-                       amplitude=(math.radians(15), 0.0), duration=3.0, model=model, platform=slow, plots=False,
-                       build_compiled=False)
+                       amplitude=(math.radians(15), 0.0), duration=3.0, model=model, platform=slow, plots=False)
     assert summary["success"]
     assert summary["actuator_speed_max_m_s"] == pytest.approx(slow.speed_max)
     assert summary["actuator_speed_peak_m_s"] <= slow.speed_max * (1 + 1e-3)
+
+
+def test_plans_compile_nothing_unless_asked(tmp_path, model, monkeypatch):
+    """Without --compile (build_compiled) a model whose code is not compiled yet is solved with the
+    casadi functions: no compiler runs, whether the spline or the collocation plans it."""
+    from anklecore import compiled
+    from anklerehab.commands.plan import run_plan
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv(compiled.CACHE_ENV, str(cache))
+    ran = []
+    monkeypatch.setattr(compiled, "_compile_source", lambda *a, **k: ran.append(a[-1]))
+    s = run_plan((0.0, 0.0), (math.radians(12), math.radians(6)), model=model, out=tmp_path / "s.json", plots=False)
+    c = run_plan((0.0, 0.0), (math.radians(12), math.radians(6)), method="collocation", duration=1.5, model=model,
+                 out=tmp_path / "c.json", plots=False)
+    assert s["success"] and c["success"] and ran == []
+    assert not cache.exists() or not list(cache.glob("*.so"))

@@ -174,7 +174,7 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
              period=None, model=None, platform=None, plots=True, exercise="point_to_point", via=None,
              amplitude=None, hold_s=None, limits=None, scheme="trapezoidal", intervals=None,
              free_time=False, periodic=False, model_file=None, progress=False, compiled=True,
-             build_compiled=True) -> dict:
+             build_compiled=False) -> dict:
     """The ``plan`` command as a function: returns the JSON summary; writes the plan only on success.
     ``exercise`` other than point_to_point, ``limits`` (a collocation.Limits), ``scheme``,
     ``intervals`` and ``free_time`` are for the collocation method. ``model_file``: the model file
@@ -182,8 +182,9 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     log the collocation's Ipopt iterations (iteration, objective, constraint violation) as notices.
     ``compiled``: collocation through the generated C code of optimize.collocation_compiled, the
     spline's integrand through generated C code (the same NLPs; False: the symbolic ones);
-    ``build_compiled``: compile the collocation's model library if this model has none yet (minutes,
-    once per model; False: solve symbolically this time)."""
+    ``build_compiled``: compile the collocation's model library or the spline's integrand if this
+    model has none yet (minutes, once per model; the default, as the CLI without ``--compile``: solve
+    symbolically this time)."""
     from biomech.model import build_default_model
     from optimize import collocation as C
     from plans import format as PL
@@ -218,7 +219,7 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         free_end = (False, True) if (np.allclose(start, SP.TABLE_6_3_START) and np.allclose(end, SP.TABLE_6_3_END)) else (False, False)
         settings = SP.SplineSettings(n_segments=segments, end_free=free_end)
         # the integrand as generated C code (cached on disk; the same cost and optimum, SplinePathProblem)
-        problem = SP.SplinePathProblem(model, settings, compiled=compiled)
+        problem = SP.SplinePathProblem(model, settings, compiled=compiled, build_missing=build_compiled)
         res = problem.solve(start, end, weights)
         summary = {"status": res.status, "success": res.success, "method": "spline",
                    "cost_initial": res.cost_initial, "cost_final": res.cost_final, "ratio": res.ratio,
@@ -324,9 +325,9 @@ def register(group) -> None:
                   help="solve the NLP through CasADi's symbolic functions instead of the generated, cached C code "
                        "(the same problem and optimum)")
     @click.option("--compile", "compile_", is_flag=True,
-                  help="collocation: compile this model's planner library now if it has none (a few minutes, once "
-                       "per model; later plans with the model then solve in about a second). Without it a model "
-                       "not compiled yet is solved symbolically (the same optimum, slower)")
+                  help="compile this model's planner code now if it has none (collocation: a few minutes, once "
+                       "per model; later plans with the model then solve in about a second; spline: its path-cost "
+                       "integrand). Without it a model not compiled yet is solved symbolically (the same optimum)")
     @click.option("--out", type=click.Path(dir_okay=False), required=True, help="plan JSON to write")
     @model_options
     @click.option("--json", "as_json", is_flag=True, help="print a JSON summary")
