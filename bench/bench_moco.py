@@ -11,18 +11,19 @@ defaults: limited-memory Hessian, finite-difference derivatives of the OpenSim m
 threads), in a child process (opensim's casadi cannot share ours). Ours: the same transcription in
 CasADi + Ipopt, exact Hessian by AD of the model's own expressions, the exact ligament law (if
 Ipopt fails at its kink: smoothed by a strain width of 3e-3 inside the NLP, as optimize.collocation
-does; the printout says which). Both start from the same guess
+does; the printout says which). Both can start from the same guess
 (straight line at constant speed, zero torque) with the same tolerance (1e-6), and both solutions
 are scored by the same law: J = trapz(|τ|², t) on the mesh. Times: Moco's solver duration (its
 own clock, inside the child) and ours (solve; the NLP build printed apart).
 
-Measured (2 shared cores, N = 20): Moco 123 s, 363 iterations; ours from the straight line 2.6 s,
-15 iterations (build 2.8 s). From the same straight-line guess the two reach different local optima
-(the foot on its ligaments is a lightly damped oscillator and the least-effort motion swings with
-it): J Moco 0.003996, ours 0.004136 (+3.4 %). So ours starts from its own solution on an N = 8 mesh
-(``COARSE_INTERVALS``; its build and solve are in our times): J 0.004015, +0.5 % from Moco's, the
-same optimum ours reaches when started from Moco's solution. At N = 8 (tests/test_moco_race.py)
-both reach the same optimum from the straight line (J within 2 %, paths within 0.2 deg)."""
+Measured (2 cores, N = 20, 2026-12-22): Moco 13.8 s, 363 iterations; ours from the straight line
+0.71 s, 15 iterations. From the same straight-line guess the two reach different local optima (the
+foot on its ligaments is a lightly damped oscillator and the least-effort motion swings with it):
+J Moco 0.0039964, ours 0.0041359 (+3.5 %). So ours starts from its own solution on an N = 8 mesh
+(``COARSE_INTERVALS``; its build and solve are in our times): 0.76 s, 21 iterations (build 1.22 s),
+J 0.0040148, +0.46 % from Moco's, the optimum ours also reaches when started from Moco's solution;
+18x on the solve, 7x with our builds. At N = 8 (tests/test_moco_race.py) both reach the
+same optimum from the straight line (J within 2 %, paths within 0.2 deg)."""
 from __future__ import annotations
 
 import json
