@@ -167,11 +167,17 @@ def test_packet_loss_is_survived(plan_path, emulator, tmp_path, model, loss):
     _completed(f"packet loss {loss:.0%}", s, hold, stats, tmp_path)
 
 
+@pytest.fixture(scope="module")
+def short_plan_path(cli_plan):
+    """A shorter plan for the delay runs: in lock step every period waits out the round trip."""
+    return cli_plan("3,1.5", "0.3")
+
+
 @pytest.mark.parametrize("delay", [0.010, 0.050])
-def test_delay_within_the_bounds_is_survived(plan_path, emulator, tmp_path, model, delay):
+def test_delay_within_the_bounds_is_survived(short_plan_path, emulator, tmp_path, model, delay):
     """The emulator steps in lock step (it cannot keep real time here): a delay below the robot's
     command timeout and the host's link timeout slows the loop in wall time, it does not stop it."""
-    s, hold, stats = _run(plan_path, emulator, tmp_path, model, LinkFaults(delay=delay))
+    s, hold, stats = _run(short_plan_path, emulator, tmp_path, model, LinkFaults(delay=delay))
     assert hold["round_trip_ms"]["p50"] >= 2 * delay * 1e3       # the delay was there, both ways
     _completed(f"delay {delay * 1e3:.0f} ms each way", s, hold, stats, tmp_path)
 
