@@ -236,8 +236,9 @@ def test_wheel_carries_the_data_and_runs_outside_the_repository(tmp_path):
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == [str(target / "anklecore" / "data" / "model.yaml")] * 2
     # model info reads model.yaml and attachments.yaml and measures the ligaments on the myo-sim meshes
+    # (built afresh: a model from the on-disk cache reads no data file)
     r = subprocess.run([sys.executable, "-m", "anklerehab.cli", "-v", "model", "info", "--json"],
-                       capture_output=True, text=True, env=env, cwd=work)
+                       capture_output=True, text=True, env={**env, "ANKLEREHAB_OBJECT_CACHE": "0"}, cwd=work)
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     assert len(info["ligaments"]) == 11 and info["side"] == "right"
