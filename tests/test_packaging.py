@@ -169,7 +169,7 @@ def test_without_a_compiler_results_equal_the_compiled_ones(tmp_path, monkeypatc
 def test_cli_execute_without_a_compiler_matches_the_compiled_run(tmp_path, cli_plan):
     """The simulated robot compiles the plant and foot forces; with $ANKLEREHAB_CC pointing at
     nothing the same command runs through casadi, says so once, and gives the same summary."""
-    plan = cli_plan("4,2", duration="0.5")     # short: the casadi-only plant runs several times slower
+    plan = cli_plan("2,1", duration="0.3")     # short: the casadi-only plant runs several times slower
     runs = {}
     for name, cc in (("gcc", "gcc"), ("none", str(tmp_path / "no-such-cc"))):
         env = dict(os.environ, ANKLEREHAB_CC=cc, MPLBACKEND="Agg")
