@@ -195,19 +195,21 @@ def compile_library(f: ca.Function, *, derivatives: Derivatives = False, opt: st
 
 def compile_generated(name: str, key: str, generate: Callable[[], str], *, link: Sequence[str | os.PathLike] = (),
                       opt: str = "-O1", cache_dir: str | os.PathLike | None = None,
-                      compiler: str | None = None, cached_only: bool = False) -> Path:
+                      compiler: str | None = None, cached_only: bool = False,
+                      extra_flags: Sequence[str] = ()) -> Path:
     """Path of the cached shared library ``<name>_<hash>.so`` of the C source ``generate()``, keyed by
     ``key`` (which must change whenever the source would: the caller hashes what determines it, so a
     cache hit needs neither the symbolic build nor the code generation), the compiler and its flags.
     ``link``: shared libraries the generated code calls into (e.g. ``casadi.external`` functions of
-    another library; recorded by path, loaded with this one). Atomic like :func:`compile_library`.
+    another library; recorded by path, loaded with this one). ``extra_flags``: appended to the
+    compiler flags (e.g. -fopenmp), part of the key. Atomic like :func:`compile_library`.
     Raises :class:`CompileError` when there is no compiler or it fails, :class:`NotCompiledYet` when
     ``cached_only`` and the library is not in the cache (nothing is generated or compiled)."""
     compiler = compiler or os.environ.get(CC_ENV) or COMPILER
     cc = shutil.which(compiler)
     if cc is None:
         raise CompileError(f"{name}: {compiler} not found on PATH")
-    fl = _flags(opt, None)
+    fl = _flags(opt, None) + list(extra_flags)
     link = [str(Path(lib).resolve()) for lib in link]
     h = hashlib.sha256("\0".join([key, compiler, *fl, *link, ca.CasadiMeta.version()]).encode())
     d = cache_directory(cache_dir)

@@ -522,9 +522,12 @@ class CollocationProblem:
     parameters, warm-started from the previous solution."""
 
     def __init__(self, model, platform, exercise: Exercise, settings: CollocationSettings = CollocationSettings(), *,
-                 nodes: Mapping[str, ca.Function] | None = None):
+                 nodes: Mapping[str, ca.Function] | None = None, map_parallelization: tuple = ()):
         """``nodes``: the per-node functions of ``node_function_set`` (e.g. compiled ones, see
-        optimize.collocation_compiled) instead of building them here; the same NLP."""
+        optimize.collocation_compiled) instead of building them here; the same NLP.
+        ``map_parallelization``: casadi ``Function.map``'s (parallelization, max threads) for the
+        per-node functions, e.g. ("openmp", 2) in generated code; default serial."""
+        self._map_par = tuple(map_parallelization)
         s = settings
         # the NLP sees the smooth ligament law (see CollocationSettings.ligament_smoothing); results are
         # re-evaluated with the exact one (CollocationResult.stats["exact_law"])
@@ -705,7 +708,7 @@ class CollocationProblem:
         """Add the rows vec(Y_s) - vec(g(V, par)) = 0 and remember what _derivatives needs."""
         M = int(V.shape[1])
         rows_before = int(self.opti.g.shape[0]) if self.opti.g is not None and self.opti.g.numel() else 0
-        self.opti.subject_to(ca.vec(Ys) - ca.vec(g.map(M)(V, *par)) == 0)
+        self.opti.subject_to(ca.vec(Ys) - ca.vec(g.map(M, *self._map_par)(V, *par)) == 0)
         self._lifts.append((g, V, Ys, par, M, rows_before))
 
     def _derivatives(self):
@@ -739,9 +742,9 @@ class CollocationProblem:
                     ca.Function("hes_" + g_k.name(), [v, *psyms, nu], [ca.hessian(ca.dot(nu, yk), v)[0]], {"cse": True}))
             f_jac, f_hes = derivs[id(g_k)]
             Vv = ca.reshape(ca.mtimes(Perm, z), nv, M)
-            Jb = f_jac.map(M)(Vv, *par)
+            Jb = f_jac.map(M, *self._map_par)(Vv, *par)
             nu_all = ca.reshape(lam_g[r0:r0 + ny * M], ny, M)
-            Hb = f_hes.map(M)(Vv, *par, nu_all)
+            Hb = f_hes.map(M, *self._map_par)(Vv, *par, nu_all)
             Jbd = ca.diagcat(*[Jb[:, k * nv:(k + 1) * nv] for k in range(M)])
             Hbd = ca.diagcat(*[Hb[:, k * nv:(k + 1) * nv] for k in range(M)])
             jac_parts.append(Sel - ca.mtimes(Jbd, Perm))

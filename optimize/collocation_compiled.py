@@ -23,8 +23,12 @@ machine's tenths of seconds). Without a working C compiler ``compiled_problem`` 
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
+import os
+import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Callable, Mapping
@@ -53,6 +57,9 @@ _NODE_CODE = ("node_function_set", "_node_functions", "_scales", "_platform_func
 _SOURCES = ("optimize/spline_problem.py", "biomech/model.py", "biomech/ligament.py", "biomech/muscle.py",
             "biomech/kinematics.py", "robot_interface/platform.py")
 _ROOT = Path(__file__).resolve().parent.parent
+#: the NLP library evaluates its per-node functions (model, Jacobian, Hessian: ~3/4 of a solve at
+#: N = 100) with OpenMP threads (the threads: $OMP_NUM_THREADS, default every core); same results
+NLP_MAP, NLP_FLAGS = ("openmp", 2), ("-fopenmp",)
 
 
 def _source_hash() -> str:
@@ -89,13 +96,35 @@ def node_key(model, platform, settings: C.CollocationSettings) -> str:
         repr((s.ligament_states, float(s.force_scale_N), float(s.ligament_smoothing)))]).encode()).hexdigest()
 
 
+@contextlib.contextmanager
+def _without_casadi_openmp_warning():
+    """casadi's Python build has no OpenMP, and every openmp map it constructs warns that its own
+    evaluation falls back to serial; the generated C code is parallel, so that warning would only
+    mislead. Everything else written to stderr meanwhile is passed on."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            rest = [ln for ln in tmp.read().decode(errors="replace").splitlines(keepends=True)
+                    if "WITH_OPENMP" not in ln]
+            if rest:
+                sys.stderr.write("".join(rest))
+
+
 def nlp_key(model, platform, exercise: C.Exercise, settings: C.CollocationSettings) -> str:
     """``node_key`` + the exercise structure, the platform's stroke and all settings (the NLP's code)."""
     _, lmin, lmax = C._platform_functions(platform)
     structure = (len(exercise.waypoints), tuple(w[0] for w in exercise.waypoints), exercise.cyclic,
                  exercise.hold_fraction)
     return hashlib.sha256("\0".join([node_key(model, platform, settings), (_ROOT / "optimize/collocation_compiled.py")
-                                     .read_text(), repr(structure), repr(settings),
+                                     .read_text(), (_ROOT / "optimize/collocation.py").read_text(), repr(structure), repr(settings),
                                      np.asarray(lmin, float).tobytes().hex(), np.asarray(lmax, float).tobytes().hex()])
                           .encode()).hexdigest()
 
@@ -152,7 +181,8 @@ def nlp_library(model, platform, exercise, settings, nodes, cache_dir=None) -> P
     from anklecore.compiled import compile_generated
 
     def generate():
-        pr = C.CollocationProblem(model, platform, exercise, settings, nodes=nodes)
+        with _without_casadi_openmp_warning():
+            pr = C.CollocationProblem(model, platform, exercise, settings, nodes=nodes, map_parallelization=NLP_MAP)
         o = pr.opti
         nlp = ca.Function("nlp", [o.x, o.p], [o.f, o.g], ["x", "p"], ["f", "g"])
         f_only = ca.Function("nlp_f", [o.x, o.p], [o.f], ["x", "p"], ["f"])
@@ -162,7 +192,7 @@ def nlp_library(model, platform, exercise, settings, nodes, cache_dir=None) -> P
         return _generate([nlp, f_only, g_only, grad_f, pr._jac_g, pr._hess_lag, bounds, _layout(pr)])
 
     return compile_generated("collocation_nlp", nlp_key(model, platform, exercise, settings), generate, opt="-O1",
-                             link=[nodes["_library"]], cache_dir=cache_dir)
+                             link=[nodes["_library"]], cache_dir=cache_dir, extra_flags=NLP_FLAGS)
 
 
 class _Progress(ca.Callback):
