@@ -180,8 +180,9 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     ``intervals`` and ``free_time`` are for the collocation method. ``model_file``: the model file
     ``model`` was built from (recorded in the plan's provenance, ``provenance.model``). ``progress``:
     log the collocation's Ipopt iterations (iteration, objective, constraint violation) as notices.
-    ``compiled``: collocation through the generated C code of optimize.collocation_compiled, the
-    spline's integrand through generated C code (the same NLPs; False: the symbolic ones);
+    ``compiled``: collocation through the generated C code of optimize.collocation_compiled, and
+    with ``build_compiled`` the spline's integrand through generated C code (the same NLPs; False:
+    the symbolic ones);
     ``build_compiled``: compile the collocation's model library or the spline's integrand if this
     model has none yet (minutes, once per model; the default, as the CLI without ``--compile``: solve
     symbolically this time)."""
@@ -219,7 +220,9 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
         free_end = (False, True) if (np.allclose(start, SP.TABLE_6_3_START) and np.allclose(end, SP.TABLE_6_3_END)) else (False, False)
         settings = SP.SplineSettings(n_segments=segments, end_free=free_end)
         # the integrand as generated C code (cached on disk; the same cost and optimum, SplinePathProblem)
-        problem = SP.SplinePathProblem(model, settings, compiled=compiled, build_missing=build_compiled)
+        # one solve: the casadi integrand (build 0.7 s + solve 0.6 s) is quicker than loading the
+        # compiled one and building its fused gradient (1.4-1.9 s + 0.1 s); compiled only on request
+        problem = SP.SplinePathProblem(model, settings, compiled=compiled and build_compiled)
         res = problem.solve(start, end, weights)
         summary = {"status": res.status, "success": res.success, "method": "spline",
                    "cost_initial": res.cost_initial, "cost_final": res.cost_final, "ratio": res.ratio,
