@@ -161,12 +161,10 @@ def _compile_source(source: str, lib: Path, cc: str, compiler: str, flags: Seque
 
 def compile_library(f: ca.Function, *, derivatives: Derivatives = False, opt: str = "-O1",
                     cache_dir: str | os.PathLike | None = None, compiler: str | None = None,
-                    flags: Sequence[str] | None = None, codegen: dict | None = None,
-                    cached_only: bool = False) -> Path:
+                    flags: Sequence[str] | None = None, codegen: dict | None = None) -> Path:
     """Path of the cached shared library holding ``f`` (and its derivatives); compiled when it is
     not in the cache yet. ``flags`` replaces ``[opt, -fPIC, -shared]`` when given.
-    Raises :class:`CompileError` when there is no compiler or it fails, :class:`NotCompiledYet` when
-    ``cached_only`` and the library is not in the cache (nothing is generated or compiled)."""
+    Raises :class:`CompileError` when there is no compiler or it fails."""
     compiler = compiler or os.environ.get(CC_ENV) or COMPILER
     cc = shutil.which(compiler)  # looked up per call: tests monkeypatch shutil.which
     if cc is None:
@@ -185,8 +183,6 @@ def compile_library(f: ca.Function, *, derivatives: Derivatives = False, opt: st
     if lib.exists():
         log.debug("%s: compiled library from the cache %s", f.name(), lib)
         return lib
-    if cached_only:
-        raise NotCompiledYet(f"{f.name()}: not compiled yet ({lib.name} is not in {d})")
     # one-off and possibly minutes long for the model's large functions: tell the person waiting
     log.info("compiling %s once (cached in %s)", f.name(), d)
     source = generate_source(f, derivatives, codegen)
@@ -266,17 +262,11 @@ def cached_object(name: str, key: str, build: Callable[[], Any], cache_dir: str 
 
 
 def compiled_function(f: ca.Function, *, derivatives: Derivatives = False, opt: str = "-O1",
-                      cache_dir: str | os.PathLike | None = None, codegen: dict | None = None,
-                      cached_only: bool = False) -> ca.Function:
+                      cache_dir: str | os.PathLike | None = None, codegen: dict | None = None) -> ca.Function:
     """``casadi.external`` of ``f`` from the cached library (see the module docstring); ``f``
-    itself (with a logged notice, :func:`note_fallback`) when no C compiler works here, or when
-    ``cached_only`` and the library is not compiled yet (nothing is compiled then)."""
+    itself (with a logged notice, :func:`note_fallback`) when no C compiler works here."""
     try:
-        lib = compile_library(f, derivatives=derivatives, opt=opt, cache_dir=cache_dir, codegen=codegen,
-                              cached_only=cached_only)
-    except NotCompiledYet as exc:
-        log.debug("%s", exc)
-        return f
+        lib = compile_library(f, derivatives=derivatives, opt=opt, cache_dir=cache_dir, codegen=codegen)
     except CompileError as exc:
         note_fallback(f.name(), exc)
         return f

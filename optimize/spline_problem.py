@@ -316,14 +316,12 @@ class SplinePathProblem:
     and the model parameters as NLP parameters."""
 
     def __init__(self, model, settings: SplineSettings = SplineSettings(), expand: bool = False,
-                 compiled: bool = False, cache_dir=None, build_missing: bool = True):
+                 compiled: bool = False, cache_dir=None):
         """``compiled=True`` evaluates the per-pose integrand (and its reverse derivative) through
         generated C code (``anklecore.compiled``, cached on disk: the first build compiles for
         minutes with the full model, later ones load the library). Same cost, same optimum; only
         with the limited-memory Hessian (the second-derivative code of the full model is too large
-        for gcc), otherwise the casadi integrand is used. ``build_missing=False``: use the compiled
-        code only if this model's is in the cache already (nothing is compiled; the casadi
-        integrand otherwise: for one solve about as fast, since loading the library takes a second)."""
+        for gcc), otherwise the casadi integrand is used."""
         self.model = model
         self.settings = s = settings
         self.names = element_names(model)
@@ -349,7 +347,7 @@ class SplinePathProblem:
             # (through the muscle equilibrium by the IFT) is the exact gradient, all a quasi-Newton
             # Ipopt needs
             f_c = compiled_function(self.f_point, derivatives=_ift_reverse(self.nlp_model, self.f_point), opt="-O2",
-                                    codegen={"avoid_stack": True}, cache_dir=cache_dir, cached_only=not build_missing)
+                                    codegen={"avoid_stack": True}, cache_dir=cache_dir)
             self.compiled = f_c is not self.f_point
             self.f_point = f_c
         cost, mid, integrand, dgam = path_cost(model, P, w, p, s, self.f_point)
@@ -413,8 +411,7 @@ class SplinePathProblem:
             from anklecore.compiled import compiled_function
 
             h_sx = integrand_value_and_gradient(self.nlp_model)
-            h = compiled_function(h_sx, opt="-O2", codegen={"avoid_stack": True}, cache_dir=cache_dir,
-                                  cached_only=not build_missing)
+            h = compiled_function(h_sx, opt="-O2", codegen={"avoid_stack": True}, cache_dir=cache_dir)
             if h is not h_sx:
                 # the spline geometry and its derivatives as one small SX function: node positions
                 # and quadrature weights both move with the key points

@@ -18,7 +18,7 @@ smoothing) unless ``ligament_smoothing`` > 0.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -151,8 +151,6 @@ def solve_by_mesh_continuation(model, n_intervals: int, start, target, duration_
     if not coarse.success:
         return fine.solve(start, target, duration_s, **solve)
     r = fine.solve(start, target, duration_s, guess=_resampled(coarse, n_intervals), **solve)
-    from dataclasses import replace
-
     return replace(r, iterations=r.iterations + coarse.iterations, build_time_s=r.build_time_s + coarse.build_time_s,
                    solve_time_s=r.solve_time_s + coarse.solve_time_s, coarse_intervals=int(coarse_intervals),
                    coarse_iterations=coarse.iterations)

@@ -21,9 +21,14 @@ def platform_wrench(platform, dynamics, theta, forces, tau_int):
     from biomech.kinematics import euler_rate_matrix
 
     _, _, _, Lhat_T, _, _ = platform.f_kinematics(theta, ca.DM(platform.geometry.centre))
+    return ca.vertcat(ca.mtimes(Lhat_T.T, forces) + _platform_weight(platform, dynamics),
+                      ca.solve(euler_rate_matrix(theta).T, tau_int))
+
+
+def _platform_weight(platform, dynamics) -> ca.DM:
+    """(N, G axes) the weight the foot carries: the end effector and the links' distal masses."""
     p = dynamics.params
-    weight = (p.ee_mass + platform.geometry.n_links * p.link_distal_mass) * ca.DM(p.gravity)
-    return ca.vertcat(ca.mtimes(Lhat_T.T, forces) + weight, ca.solve(euler_rate_matrix(theta).T, tau_int))
+    return (p.ee_mass + platform.geometry.n_links * p.link_distal_mass) * ca.DM(p.gravity)
 
 
 def foot_pose_and_wrench(model, platform, dynamics, theta, forces, tau_int, q0, lengths, centre, gn_steps: int = 3,
@@ -83,8 +88,7 @@ def foot_pose_and_wrench(model, platform, dynamics, theta, forces, tau_int, q0, 
         return ca.fmin(ca.fmax(q, ca.DM(model.q_lower)), ca.DM(model.q_upper))
 
     # the wrench with the links' force lines and the platform's weight at the estimated pose
-    p = dynamics.params
-    weight = (p.ee_mass + platform.geometry.n_links * p.link_distal_mass) * ca.DM(p.gravity)
+    weight = _platform_weight(platform, dynamics)
     f_links = ca.mtimes(Lhat_T.T, Fs)
     m_links = sum(ca.cross(r_T[i, :].T, Lhat_T[i, :].T * Fs[i]) for i in range(n))
     m_weight = dynamics.f_gravity_moment(euler_xyz_from_R(R_ee)) + ca.cross(t_ee, weight)

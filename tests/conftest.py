@@ -16,6 +16,13 @@ def model():
 
 
 @pytest.fixture(scope="session")
+def platform():
+    """The default 4-link platform (modules that need another one define their own ``platform``)."""
+    from robot_interface.platform import default_platform
+    return default_platform()
+
+
+@pytest.fixture(scope="session")
 def cli_plan(tmp_path_factory):
     """``cli_plan("12,6")``: a 1 s spline plan from neutral to that target (deg), made with the CLI."""
     from anklerehab.cli import main

@@ -17,12 +17,6 @@ def model():
     return dynamic_bowl_model()
 
 
-@pytest.fixture(scope="module")
-def platform():
-    from robot_interface.platform import default_platform
-    return default_platform()
-
-
 @pytest.fixture(scope="module", params=C.SCHEMES)
 def solved(request, model, platform):
     ex = C.point_to_point((0, 0), TARGET, 2.0)

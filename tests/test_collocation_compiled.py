@@ -21,12 +21,6 @@ def model():
     return dynamic_bowl_model()
 
 
-@pytest.fixture(scope="module")
-def platform():
-    from robot_interface.platform import default_platform
-    return default_platform()
-
-
 EXERCISES = {
     "point_to_point": C.point_to_point((0, 0), (math.radians(25), math.radians(12)), 2.0),
     "cycle": C.cycle_from_rest("dorsi_plantar", (math.radians(15), 0.0), 3.0),

@@ -15,12 +15,6 @@ from optimize import collocation as C
 TARGET = (math.radians(15), math.radians(8))
 
 
-@pytest.fixture(scope="module")
-def platform():
-    from robot_interface.platform import default_platform
-    return default_platform()
-
-
 def _xdot(model, platform, x, F):
     from biomech.kinematics import euler_xyz_from_R
     th = euler_xyz_from_R(np.asarray(model.f_foot_rotation(x[0:2])))

@@ -9,15 +9,9 @@ import pytest
 
 from biomech.kinematics import euler_xyz_from_R_np
 from robot_interface.foot_pose import foot_pose_function, platform_wrench
-from robot_interface.platform import default_platform
 from robot_interface.platform_dynamics import PlatformDynamics
 
 FORCES_N = np.array([30.0, -20.0, 25.0, 10.0])
-
-
-@pytest.fixture(scope="module")
-def platform():
-    return default_platform()
 
 
 @pytest.fixture(scope="module")
