@@ -78,11 +78,11 @@ def _expected(schema: Mapping) -> str:
 
 @functools.lru_cache(maxsize=32)
 def _validator(schema_json: str):
+    # the schemas are the package's own, checked against the metaschema by tests/test_file_schemas.py
+    # (check_schema here cost ~0.3 s of every command's start)
     import jsonschema
 
-    schema = json.loads(schema_json)
-    jsonschema.Draft202012Validator.check_schema(schema)
-    return jsonschema.Draft202012Validator(schema)
+    return jsonschema.Draft202012Validator(json.loads(schema_json))
 
 
 def _describe(err) -> tuple[Path_, str]:

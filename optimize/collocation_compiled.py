@@ -9,7 +9,7 @@ shared libraries in the compiled-code cache (``anklecore.compiled``):
   dynamics, cost integrand, tensions and actuator lengths as scaled lifted outputs, their SX
   Jacobian and Hessian, the initial-guess forces, the exact model's check). Keyed by the model's
   data hash, the platform's kinematics, the settings that enter the node functions and the source
-  of the code that builds them; the slow one-off (minutes of gcc), shared by every exercise.
+  of the code that builds them; the slow one-off (~6.5 min of gcc at -O2), shared by every exercise.
 - the *NLP library* of one exercise structure (waypoint count and timing, cyclic, hold, scheme,
   N): Ipopt's nlp_f/g, grad_f, jac_g and hess_l, the parametric constraint bounds and the layout
   of the variables and parameters, generated from the ``CollocationProblem`` built on the node
@@ -62,14 +62,22 @@ _ROOT = Path(__file__).resolve().parent.parent
 NLP_MAP, NLP_FLAGS = ("openmp", 2), ("-fopenmp",)
 
 
+def source_digest(paths) -> str:
+    """SHA-256 of the package's source files ``paths`` (relative to the repository root), names
+    included: part of a compiled library's key."""
+    h = hashlib.sha256()
+    for rel in paths:
+        h.update(rel.encode() + b"\0" + (_ROOT / rel).read_bytes())
+    return h.hexdigest()
+
+
 def _source_hash() -> str:
     import inspect
 
     h = hashlib.sha256()
     for name in _NODE_CODE:
         h.update(inspect.getsource(getattr(C, name)).encode())
-    for rel in _SOURCES:
-        h.update(rel.encode() + b"\0" + (_ROOT / rel).read_bytes())
+    h.update(source_digest(_SOURCES).encode())
     return h.hexdigest()
 
 
@@ -147,7 +155,9 @@ def node_library(model, platform, settings: C.CollocationSettings, cache_dir=Non
         fun = C.node_function_set(model, platform, settings)
         return _generate([fun[k] for k in NODE_SYMBOLS], **NODE_CODEGEN)
 
-    lib = compile_generated("collocation_nodes", node_key(model, platform, settings), generate, opt="-O1",
+    # -O2: the node functions are ~3/4 of a solve's function time; at -O2 an N = 100 cold solve takes
+    # 0.71 s instead of 1.03 s, for a one-off compile of ~6.5 min and ~3 GB (-O1: ~4.5 min)
+    lib = compile_generated("collocation_nodes", node_key(model, platform, settings), generate, opt="-O2",
                             cache_dir=cache_dir, cached_only=cached_only)
     return {k: ca.external(sym, str(lib)) for k, sym in NODE_SYMBOLS.items()} | {"_library": lib}
 
@@ -191,7 +201,7 @@ def nlp_library(model, platform, exercise, settings, nodes, cache_dir=None) -> P
         bounds = ca.Function("nlp_bounds", [o.p], [o.lbg, o.ubg], ["p"], ["lbg", "ubg"])
         return _generate([nlp, f_only, g_only, grad_f, pr._jac_g, pr._hess_lag, bounds, _layout(pr)])
 
-    return compile_generated("collocation_nlp", nlp_key(model, platform, exercise, settings), generate, opt="-O1",
+    return compile_generated("collocation_nlp", nlp_key(model, platform, exercise, settings), generate, opt="-O2",
                              link=[nodes["_library"]], cache_dir=cache_dir, extra_flags=NLP_FLAGS)
 
 
@@ -303,6 +313,46 @@ class CompiledCollocationProblem(C.CollocationProblem):
     def _block(self, z, name, rows):
         return z[self._idx["x_" + name]].reshape(rows, -1, order="F")
 
+    #: warm re-solves start from the previous solution moved to the new waypoints (False: as it is)
+    move_warm_start = True
+
+    def warm_start_point(self, exercise: C.Exercise, p, wv) -> np.ndarray:
+        """The scaled variables a warm re-solve for ``exercise`` starts from: the previous solution
+        moved to the new waypoints. Its q, q̇, q̈ change by the difference of the two exercises'
+        minimum-jerk guesses (exact at the waypoints), the forces by what that change of motion
+        needs (``forces_for``), the ligament states stay, and the lifted outputs are re-evaluated so
+        that the lifting rows hold. Over three new targets of the default model's point-to-point
+        move: 6/8/7 Ipopt iterations instead of 6/9/9 from the previous solution as it is, the same
+        optima. That previous solution itself for Hermite-Simpson, a free duration, or
+        ``move_warm_start = False``."""
+        z, _, _, previous = self._last
+        s = self.settings
+        if not self.move_warm_start or s.scheme != "trapezoidal" or s.free_time:
+            return z
+        N = s.n_intervals
+        sx, sy, fs = self._sx[:, None], self._sy[:, None], s.force_scale_N
+        X, U = self._block(z, "Xs", self.nx) * sx, self._block(z, "Us", self.n_F) * fs
+        qdd = (self._block(z, "Ys", len(self._sy)) * sy)[2:4]  # the lifted ẋ's accelerations
+        T0, T1 = float(previous.duration_s), float(exercise.duration_s)
+        q0, qd0, qdd0 = C._min_jerk(previous, N, T0)
+        q1, qd1, qdd1 = C._min_jerk(exercise, N, T1)
+        # in the normalised time τ = t / T the guesses differ by (q1 - q0)(τ); rates follow from T
+        X_new = X.copy()
+        X_new[0:2] = X[0:2] + (q1 - q0).T
+        X_new[2:4] = (X[2:4] * T0 + (qd1 * T1 - qd0 * T0).T) / T1
+        qdd_new = (qdd * T0**2 + (qdd1 * T1**2 - qdd0 * T0**2).T) / T1**2
+        pv = self.model.p_nominal if p is None else np.asarray(p, float)
+        P = np.repeat(pv[:, None], N + 1, axis=1)
+        forces = self.f_forces_for.map(N + 1)
+        U_new = U + np.asarray(forces(X_new, qdd_new, P)) - np.asarray(forces(X, qdd, P))
+        V = np.vstack([X_new / sx, U_new / fs])
+        lift = self._nodes["lift"].map(N + 1)
+        moved = z.copy()
+        for name, value in (("Xs", X_new / sx), ("Us", U_new / fs),
+                            ("Ys", np.asarray(lift(V, P, np.repeat(np.asarray(wv, float)[:, None], N + 1, 1))))):
+            moved[self._idx["x_" + name]] = np.ravel(value, order="F")
+        return moved
+
     def guess_cost(self, exercise: C.Exercise | None = None, p=None) -> float:
         raise AnkleRehabError("CompiledCollocationProblem: the guess cost comes with each result (cost_initial)")
 
@@ -320,7 +370,7 @@ class CompiledCollocationProblem(C.CollocationProblem):
         solver, cb = self._solver(self.settings.ipopt_tol, warm, self.progress is not None)
         args = dict(x0=z_guess, p=pvec, lbg=lbg, ubg=ubg)
         if warm:
-            args.update(x0=self._last[0], lam_g0=self._last[1], lam_x0=self._last[2])
+            args.update(x0=self.warm_start_point(ex, p, wv), lam_g0=self._last[1], lam_x0=self._last[2])
         if cb is not None:
             cb.iteration, cb.lbg, cb.ubg = 0, lbg, ubg
         t0 = time.perf_counter()
@@ -331,7 +381,7 @@ class CompiledCollocationProblem(C.CollocationProblem):
         ok = bool(st.get("success", False)) and status in SUCCESS_STATUSES
         z = np.asarray(out["x"], float).ravel()
         if ok:
-            self._last = (z, np.asarray(out["lam_g"]).ravel(), np.asarray(out["lam_x"]).ravel())
+            self._last = (z, np.asarray(out["lam_g"]).ravel(), np.asarray(out["lam_x"]).ravel(), ex)
         sx, fs = self._sx[:, None], self.settings.force_scale_N
         X, U = (self._block(z, "Xs", self.nx) * sx).T, (self._block(z, "Us", self.n_F) * fs).T
         Xm = Um = None
@@ -357,7 +407,7 @@ def compiled_problem(model, platform, exercise: C.Exercise, settings: C.Collocat
                                           build_missing=build_missing)
     except NotCompiledYet:
         log.info("the compiled planner for this model is not built yet: solving the same NLP symbolically "
-                 "('anklerehab plan --compile ...' builds it once, a few minutes)")
+                 "('anklerehab plan --compile ...' builds it once, about 7 minutes)")
         pr = C.CollocationProblem(model, platform, exercise, settings)
         pr.progress = progress
         return pr

@@ -83,16 +83,23 @@ def parts(P) -> SplineParts:
     return SplineParts(P, lam, tangents(P, lam))
 
 
-def _hermite(sp: SplineParts, j: int, t):
-    """Position and dθ/dλ on segment j (1-based, as in the thesis) at local t in [0, 1].
-    ``t`` is a float or a casadi scalar; returns two 1 x 2 rows."""
-    p0, p1 = sp.keypoints[j - 1, :], sp.keypoints[j, :]
-    m0, m1 = sp.tangents[j - 1, :], sp.tangents[j, :]
-    h = sp.lam[j] - sp.lam[j - 1]
+def _hermite_rows(sp: SplineParts, j: int, t):
+    """Positions and dθ/dλ on segment j at many local parameters ``t`` (a 1-D array in [0, 1]):
+    two len(t) x 2 matrices, each one product of the numeric Hermite basis with the segment's
+    data (two casadi operations for all points instead of ~20 per point: building the NLP's
+    quadrature no longer dominates its set-up)."""
+    t = np.asarray(t, dtype=float).reshape(-1, 1)
     t2, t3 = t * t, t * t * t
-    pos = (2 * t3 - 3 * t2 + 1) * p0 + (t3 - 2 * t2 + t) * h * m0 + (-2 * t3 + 3 * t2) * p1 + (t3 - t2) * h * m1
-    dpos = ((6 * t2 - 6 * t) * p0 + (3 * t2 - 4 * t + 1) * h * m0 + (-6 * t2 + 6 * t) * p1 + (3 * t2 - 2 * t) * h * m1) / h
-    return pos, dpos
+    basis = np.hstack([2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2])
+    basis_d = np.hstack([6 * t2 - 6 * t, 3 * t2 - 4 * t + 1, -6 * t2 + 6 * t, 3 * t2 - 2 * t])
+    h = sp.lam[j] - sp.lam[j - 1]
+    data = ca.vertcat(sp.keypoints[j - 1, :], h * sp.tangents[j - 1, :], sp.keypoints[j, :], h * sp.tangents[j, :])
+    return ca.mtimes(ca.DM(basis), data), ca.mtimes(ca.DM(basis_d), data) / h
+
+
+def _speed(d):
+    """|dθ/dλ| of every row of d (n x 2), kept differentiable at 0."""
+    return ca.sqrt(ca.sum2(d * d) + _EPS2)
 
 
 def coefficients(P):
@@ -123,12 +130,11 @@ def sample(P, n_per_segment: int):
     pos, der, lam = [], [], []
     for j in range(1, sp.n_segments + 1):
         h = sp.lam[j] - sp.lam[j - 1]
-        for i in range(n_per_segment + (1 if j == sp.n_segments else 0)):
-            t = i / n_per_segment
-            x, dx = _hermite(sp, j, t)
-            pos.append(x)
-            der.append(dx)
-            lam.append(sp.lam[j - 1] + t * h)
+        t = np.arange(n_per_segment + (1 if j == sp.n_segments else 0)) / n_per_segment
+        x, dx = _hermite_rows(sp, j, t)
+        pos.append(x)
+        der.append(dx)
+        lam.append(sp.lam[j - 1] + ca.DM(t) * h)
     return ca.vertcat(*pos), ca.vertcat(*der), ca.vertcat(*lam)
 
 
@@ -144,23 +150,20 @@ def arc_length_grid(P, n_sub: int = 16, n_gauss: int = 4):
     K = N*n_sub+1 grid points, positions at the grid points K x 2)."""
     sp = parts(P)
     tg, wg = _gauss01(n_gauss)
-    gam = [0]
+    i = np.arange(n_sub)
+    gam = [ca.DM.zeros(1, 1)]
     pos = []
     acc = 0
     for j in range(1, sp.n_segments + 1):
         h = sp.lam[j] - sp.lam[j - 1]
-        for i in range(n_sub):
-            x0, _ = _hermite(sp, j, i / n_sub)
-            pos.append(x0)
-            piece = 0
-            for tk, wk in zip(tg, wg):
-                _, d = _hermite(sp, j, (i + tk) / n_sub)
-                piece = piece + wk * ca.sqrt(ca.sumsqr(d) + _EPS2)
-            # dλ = h dt, and the sub-interval has width 1/n_sub in t
-            acc = acc + piece * h / n_sub
-            gam.append(acc)
-    xN, _ = _hermite(sp, sp.n_segments, 1.0)
-    pos.append(xN)
+        pos.append(_hermite_rows(sp, j, i / n_sub)[0])
+        _, d = _hermite_rows(sp, j, ((i[:, None] + tg[None, :]) / n_sub).ravel())  # sub-interval major
+        # Gauss sums per sub-interval (casadi reshapes column-major: one column per sub-interval);
+        # dλ = h dt, and the sub-interval has width 1/n_sub in t
+        pieces = ca.mtimes(ca.reshape(_speed(d), n_gauss, n_sub).T, ca.DM(wg)) * h / n_sub
+        gam.append(acc + ca.cumsum(pieces))
+        acc = acc + ca.sum1(pieces)
+    pos.append(_hermite_rows(sp, sp.n_segments, [1.0])[0])
     return ca.vertcat(*gam), ca.vertcat(*pos)
 
 
@@ -196,14 +199,14 @@ def gauss_points(P, n_sub: int = 6, n_gauss: int = 4):
     (node positions M x 2, weights M x 1 including |dθ/dλ| dλ), smooth in the key points."""
     sp = parts(P)
     tg, wg = _gauss01(n_gauss)
+    t = ((np.arange(n_sub)[:, None] + tg[None, :]) / n_sub).ravel()  # sub-interval major, node minor
+    w_nodes = ca.DM(np.tile(wg, n_sub))
     pos, wts = [], []
     for j in range(1, sp.n_segments + 1):
         h = sp.lam[j] - sp.lam[j - 1]
-        for i in range(n_sub):
-            for tk, wk in zip(tg, wg):
-                x, d = _hermite(sp, j, (i + tk) / n_sub)
-                pos.append(x)
-                wts.append(wk * h / n_sub * ca.sqrt(ca.sumsqr(d) + _EPS2))
+        x, d = _hermite_rows(sp, j, t)
+        pos.append(x)
+        wts.append(w_nodes * h / n_sub * _speed(d))
     return ca.vertcat(*pos), ca.vertcat(*wts)
 
 

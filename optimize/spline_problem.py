@@ -22,7 +22,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import casadi as ca
 import numpy as np
@@ -297,6 +297,59 @@ def _ift_reverse(model, f_point):
     return CustomDerivatives(hashlib.sha256(code).hexdigest()[:16], lambda: [integrand_reverse_ift(model, f_point)])
 
 
+# the code the compiled integrands follow from, beside the model's data (a change compiles anew)
+_INTEGRAND_SOURCES = ("optimize/spline_problem.py", "biomech/model.py", "biomech/ligament.py", "biomech/muscle.py",
+                      "biomech/kinematics.py")
+_INTEGRAND_CODEGEN = {"avoid_stack": True}
+
+
+def _integrand_source(model, which: str):
+    """(name, C source) of the compiled integrand ``which``: "point" (``integrand_function`` with the
+    IFT reverse) or "value_grad" (``integrand_value_and_gradient``)."""
+    from anklecore.compiled import generate_source
+
+    if which == "point":
+        f = integrand_function(model)
+        return generate_source(f, _ift_reverse(model, f), _INTEGRAND_CODEGEN)
+    return generate_source(integrand_value_and_gradient(model), False, _INTEGRAND_CODEGEN)
+
+
+def compiled_integrand(model, which: str, cache_dir=None, cached_only: bool = False) -> ca.Function:
+    """``casadi.external`` of the integrand ``which`` ("point": (q, w, p) -> c with its exact reverse
+    derivative; "value_grad": (q, w, p) -> (c, dc/dq)) from the compiled-code cache, compiled now
+    when missing (-O2, minutes with the full model) unless ``cached_only``. Keyed by the model's
+    data hash, its smoothing width and the source the functions are built from, so a cache hit
+    builds no symbolic expression (building the fused gradient's SX took ~1.3 s of a plan).
+    Stand-in models without a data hash are keyed by their built function. Raises
+    ``anklecore.compiled.NotCompiledYet`` (cached_only) or ``CompileError`` (no working compiler)."""
+    from anklecore.compiled import compile_generated
+    from optimize.collocation_compiled import source_digest
+
+    name = {"point": "path_cost_integrand", "value_grad": "path_cost_value_grad"}[which]
+    identity = getattr(model, "data_hash", "") or (
+        integrand_function(model) if which == "point" else integrand_value_and_gradient(model)).serialize()
+    key = hashlib.sha256("\0".join([name, identity, repr(float(getattr(model, "ligament_smoothing", 0.0))),
+                                    source_digest(_INTEGRAND_SOURCES), repr(sorted(_INTEGRAND_CODEGEN.items()))])
+                         .encode()).hexdigest()
+    lib = compile_generated(name, key, lambda: _integrand_source(model, which), opt="-O2", cache_dir=cache_dir,
+                            cached_only=cached_only)
+    return ca.external(name, str(lib))
+
+
+def _compiled_or_none(model, which: str, cache_dir, build_missing: bool):
+    """``compiled_integrand``, or None when it is not compiled yet and may not be built now, or when
+    no C compiler works here (then a notice, anklecore.compiled.note_fallback)."""
+    from anklecore.compiled import CompileError, NotCompiledYet, note_fallback
+
+    try:
+        return compiled_integrand(model, which, cache_dir, cached_only=not build_missing)
+    except NotCompiledYet:
+        return None
+    except CompileError as exc:
+        note_fallback("path_cost_integrand", exc)
+        return None
+
+
 def path_cost(model, P, w, p, s, f_point=None):
     """(C, quadrature points n x 2, instantaneous cost 1 x n, quadrature weights) of (6.22)."""
     if s.quadrature == "uniform_length":
@@ -316,12 +369,13 @@ class SplinePathProblem:
     and the model parameters as NLP parameters."""
 
     def __init__(self, model, settings: SplineSettings = SplineSettings(), expand: bool = False,
-                 compiled: bool = False, cache_dir=None):
+                 compiled: bool = False, cache_dir=None, build_missing: bool = True):
         """``compiled=True`` evaluates the per-pose integrand (and its reverse derivative) through
-        generated C code (``anklecore.compiled``, cached on disk: the first build compiles for
-        minutes with the full model, later ones load the library). Same cost, same optimum; only
-        with the limited-memory Hessian (the second-derivative code of the full model is too large
-        for gcc), otherwise the casadi integrand is used."""
+        generated C code (``compiled_integrand``, cached on disk: the first build compiles for
+        minutes with the full model, later ones load the library; ``build_missing=False``: the casadi
+        integrand when this model's is not compiled yet). Same cost, same optimum; only with the
+        limited-memory Hessian (the second-derivative code of the full model is too large for gcc),
+        otherwise the casadi integrand is used."""
         self.model = model
         self.settings = s = settings
         self.names = element_names(model)
@@ -337,19 +391,14 @@ class SplinePathProblem:
         p = ca.MX.sym("p", self.n_p)
         P = self._keypoints(z, start, end_nom)
         self.nlp_model = smoothed_model(model, s.ligament_smoothing)
-        self.f_point = integrand_function(self.nlp_model)
-        self.compiled = False
+        # compiled: -O2 is ~25 % faster than -O1 here (a one-off ~2 min compile); avoid_stack: ~2e5
+        # stack locals otherwise make gcc need many GB; the reverse derivative (through the muscle
+        # equilibrium by the IFT) is the exact gradient, all a quasi-Newton Ipopt needs
+        f_c = None
         if compiled and s.hessian == "limited-memory":
-            from anklecore.compiled import compiled_function
-
-            # -O2: ~25 % faster than -O1 here (a one-off ~2 min compile); avoid_stack: ~2e5 stack
-            # locals otherwise make gcc need many GB; the reverse derivative
-            # (through the muscle equilibrium by the IFT) is the exact gradient, all a quasi-Newton
-            # Ipopt needs
-            f_c = compiled_function(self.f_point, derivatives=_ift_reverse(self.nlp_model, self.f_point), opt="-O2",
-                                    codegen={"avoid_stack": True}, cache_dir=cache_dir)
-            self.compiled = f_c is not self.f_point
-            self.f_point = f_c
+            f_c = _compiled_or_none(self.nlp_model, "point", cache_dir, build_missing)
+        self.compiled = f_c is not None
+        self.f_point = f_c if self.compiled else integrand_function(self.nlp_model)
         cost, mid, integrand, dgam = path_cost(model, P, w, p, s, self.f_point)
         # reports use the exact law: the NLP's quadrature, and the thesis's rule whichever
         # quadrature is optimised
@@ -408,11 +457,8 @@ class SplinePathProblem:
         self.f_cost_and_gradient = None
         self._fused_solver = None
         if self.compiled and s.quadrature == "gauss" and _ift_applies(self.nlp_model):
-            from anklecore.compiled import compiled_function
-
-            h_sx = integrand_value_and_gradient(self.nlp_model)
-            h = compiled_function(h_sx, opt="-O2", codegen={"avoid_stack": True}, cache_dir=cache_dir)
-            if h is not h_sx:
+            h = _compiled_or_none(self.nlp_model, "value_grad", cache_dir, build_missing)
+            if h is not None:
                 # the spline geometry and its derivatives as one small SX function: node positions
                 # and quadrature weights both move with the key points
                 z_s, start_s, end_s = ca.SX.sym("z", z.numel()), ca.SX.sym("start", 2), ca.SX.sym("end", 2)
@@ -619,15 +665,14 @@ def timed_path(keypoints, duration_s: float, period_s: float, n_grid: int = 2000
     """Samples (t, q, q̇, t at each key point) of the key-point path traversed with a
     minimum-jerk time law in path length, rest to rest, every ``period_s`` seconds (the duration is
     rounded up to whole periods)."""
-    from scipy.integrate import cumulative_trapezoid
-
     if not duration_s > 0:
         raise AnkleRehabError(f"duration = {duration_s!r} s: must be positive")
     sp = spline.KeypointSpline(keypoints)
     # dense λ grid containing the breakpoints, so γ(λ) is integrated segment by segment
     lam_grid = np.unique(np.concatenate([np.linspace(0, 1, n_grid), sp.lam]))
     speed = np.linalg.norm(sp.derivative(lam_grid), axis=1)
-    gam = cumulative_trapezoid(speed, lam_grid, initial=0.0)
+    # the trapezoidal rule, cumulated (scipy.integrate's import would cost ~0.4 s of the command)
+    gam = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(lam_grid))])
     n = max(int(math.ceil(duration_s / period_s - 1e-9)), 1)
     T = n * period_s
     t = np.arange(n + 1) * period_s

@@ -213,18 +213,31 @@ def resample(t_knots: ArrayLike, q_knots: ArrayLike, qdot_knots: ArrayLike,
     """Cubic Hermite resampling of (t, q, q̇) knots onto a uniform grid of the given period. When
     the duration is not a whole number of periods the motion is slowed by the factor that makes it
     one (less than one period longer), so every sample interval is exactly ``period``."""
-    from scipy.interpolate import CubicHermiteSpline
-
     t_knots = np.asarray(t_knots, float)
     T = t_knots[-1] - t_knots[0]
     if not T > 0 or period <= 0:
         raise AnkleRehabError(f"resample: duration {T:g} s and control period {period:g} s must be positive")
     n = max(int(math.ceil(T / period - 1e-9)), 1)
     scale = n * period / T
-    sp = CubicHermiteSpline(t_knots - t_knots[0], np.asarray(q_knots, float), np.asarray(qdot_knots, float), axis=0)
     t = np.arange(n + 1) * period
     tk = np.minimum(t / scale, T)
-    return t, sp(tk), sp(tk, 1) / scale
+    q, qdot = cubic_hermite(t_knots - t_knots[0], np.asarray(q_knots, float), np.asarray(qdot_knots, float), tk)
+    return t, q, qdot / scale
+
+
+def cubic_hermite(t_knots: np.ndarray, y: np.ndarray, dy: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Value and first derivative at ``t`` of the piecewise cubic Hermite interpolant of values ``y``
+    and slopes ``dy`` (rows) at increasing ``t_knots``; ``t`` inside the knots' span. The same
+    numbers as scipy's CubicHermiteSpline (tests/test_plans.py compares them), without importing
+    scipy.interpolate (~0.4 s of the plan command's start)."""
+    k = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(t_knots) - 2)
+    h = (t_knots[k + 1] - t_knots[k])[:, None]
+    s = ((t - t_knots[k])[:, None]) / h
+    y0, y1, m0, m1 = y[k], y[k + 1], dy[k] * h, dy[k + 1] * h
+    s2, s3 = s * s, s * s * s
+    value = (2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * y1 + (s3 - s2) * m1
+    slope = ((6 * s2 - 6 * s) * y0 + (3 * s2 - 4 * s + 1) * m0 + (-6 * s2 + 6 * s) * y1 + (3 * s2 - 2 * s) * m1) / h
+    return value, slope
 
 
 def impedance_schedule(boundaries_s: Sequence[float], stiffness: Any = DEFAULT_STIFFNESS_NM_PER_RAD,
@@ -429,8 +442,8 @@ def read_plan_document(path: str | os.PathLike) -> Any:
 
 @functools.lru_cache(maxsize=1)
 def _plan_validator():
-    """PLAN_SCHEMA's validator, the schema checked once (jsonschema.validate re-checks it every call)."""
-    jsonschema.Draft202012Validator.check_schema(PLAN_SCHEMA)
+    """PLAN_SCHEMA's validator (jsonschema.validate would re-check the schema at every call; the
+    schema itself is checked against the metaschema by tests/test_file_schemas.py)."""
     return jsonschema.Draft202012Validator(PLAN_SCHEMA)
 
 

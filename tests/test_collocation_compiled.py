@@ -5,6 +5,7 @@ shows Ipopt's progress unless --json or --quiet. (Stand-in dynamics: the code pa
 the full model, whose first compile takes minutes; the bench compares them on the full model.)"""
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -114,3 +115,31 @@ def test_a_model_without_its_compiled_library_is_solved_symbolically_unless_aske
     assert isinstance(built, CC.CompiledCollocationProblem) and list(tmp_path.glob("collocation_nodes_*.so"))
     again = CC.compiled_problem(model, platform, ex, settings, cache_dir=tmp_path, build_missing=False)
     assert isinstance(again, CC.CompiledCollocationProblem)
+
+
+def test_the_moved_warm_start_meets_the_new_waypoints_and_its_lifting_rows(pair, model, platform):
+    """The warm start point moved to a new target: q at every waypoint node is the new waypoint, the
+    move starts and ends at rest, and the lifted outputs are the node functions' values there (the
+    lifting rows of g vanish); with move_warm_start off it is the previous solution as it is."""
+    kind, ex, base, fast, rb, rf = pair
+    problem = CC.CompiledCollocationProblem(model, platform, ex, fast.settings)
+    assert problem.solve(ex, weights=W).success
+    pts = ex.points.copy()
+    pts[1:-1] *= 0.8
+    pts[-1] = pts[-1] if kind == "cycle" else (math.radians(15), math.radians(5))
+    new = ex.with_points(pts)
+    pvec = problem._vector(problem._parameter_values(new, C.Limits(), W, None, new.duration_s), "p_", problem._np)
+    z = problem.warm_start_point(new, None, pvec[problem._idx["p_W"]])
+    X = problem._block(z, "Xs", problem.nx) * problem._sx[:, None]
+    for node, point in zip(problem.wp_nodes, new.points):
+        np.testing.assert_allclose(X[0:2, node], point, atol=1e-12)
+    if not ex.cyclic:
+        np.testing.assert_allclose(X[2:4, [0, -1]], 0.0, atol=1e-12)
+    # g of the symbolic problem (the same variables and rows; the compiled library's nlp_g is not
+    # called from Python: casadi's own evaluation of its OpenMP map crashes when it is freed)
+    g = np.asarray(ca.Function("g", [base.opti.x, base.opti.p], [base.opti.g])(z, pvec)).ravel()
+    n_lift = len(problem._sy) * (N + 1)
+    assert np.max(np.abs(g[-n_lift:])) < 1e-9
+    assert np.max(np.abs(z - problem._last[0])) > 1e-3  # it did move
+    problem.move_warm_start = False
+    np.testing.assert_array_equal(problem.warm_start_point(new, None, pvec[problem._idx["p_W"]]), problem._last[0])

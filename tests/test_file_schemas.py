@@ -146,3 +146,23 @@ def test_platform_numbers_written_as_text_and_in_radians_load(tmp_path):
     assert data.geometry.force_max == 2000.0
     assert data.geometry.ujoint_max == pytest.approx(reference.geometry.ujoint_max, abs=1e-15)
     assert data.analysis == reference.analysis and data.dynamics.ee_mass == reference.dynamics.ee_mass
+
+
+def test_every_schema_the_loaders_use_is_a_valid_json_schema():
+    """The loaders build their validators without re-checking the schema (it cost ~0.3 s of every
+    command's start): every schema of the package is checked against the metaschema here."""
+    from biomech.model import build_default_model
+    from geometry.attachments import ATTACHMENTS_SCHEMA
+    from optimize.collocation import LIMITS_SCHEMA
+    from optimize.spline_problem import WEIGHTS_SCHEMA
+    from plans.format import PLAN_SCHEMA
+
+    model = build_default_model()
+    elements = {"ligaments": tuple(model.ligament_names), "muscles": tuple(model.muscle_names)}
+    schemas = [platform_file_schema(), model_file_schema(elements), model_file_schema(ELEMENTS), ATTACHMENTS_SCHEMA,
+               LIMITS_SCHEMA, WEIGHTS_SCHEMA, PLAN_SCHEMA]
+    for s in schemas:
+        jsonschema.Draft202012Validator.check_schema(s)
+    broken = dict(platform_file_schema(), type="mapping")   # the check can fail: "mapping" is not a JSON type
+    with pytest.raises(jsonschema.exceptions.SchemaError):
+        jsonschema.Draft202012Validator.check_schema(broken)

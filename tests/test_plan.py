@@ -129,3 +129,19 @@ def test_build_refuses_a_trajectory_outside_the_stroke(model):
     with pytest.raises(DataFileError, match="stroke"):
         P.build_plan(t, q, qd, model=model, platform=standin_platform(), exercise={"type": "x", "method": "y"},
                      limits={}, weights={}, solver={})
+
+
+def test_cubic_hermite_is_scipys_and_interpolates_its_knots():
+    """plans.format.cubic_hermite (resample's interpolant, numpy only) against scipy's
+    CubicHermiteSpline on uneven knots: values and slopes, inside, at and between the knots."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    rng = np.random.default_rng(3)
+    t_knots = np.cumsum(rng.uniform(0.05, 0.3, 12))
+    y, dy = rng.normal(size=(12, 2)), rng.normal(size=(12, 2))
+    t = np.concatenate([np.linspace(t_knots[0], t_knots[-1], 501), t_knots])
+    value, slope = P.cubic_hermite(t_knots, y, dy, t)
+    ref = CubicHermiteSpline(t_knots, y, dy, axis=0)
+    assert np.allclose(value, ref(t), rtol=0, atol=1e-12)
+    assert np.allclose(slope, ref(t, 1), rtol=0, atol=1e-10)
+    assert np.allclose(value[-12:], y, atol=1e-13) and np.allclose(slope[-12:], dy, atol=1e-11)

@@ -84,3 +84,35 @@ def test_fused_cost_and_gradient_solve_is_the_plain_solve(small_model, tmp_path)
     p2 = small_model.p_nominal * 1.02
     a2, b2 = plain.solve(end=end, p=p2), fast.solve(end=end, p=p2)
     assert b2.cost_final == pytest.approx(a2.cost_final, rel=1e-10) and b2.cost_final != pytest.approx(b.cost_final)
+
+
+def test_a_compiled_integrand_on_disk_is_loaded_without_building_it(small_model, tmp_path, monkeypatch):
+    """build_missing=False solves symbolically while nothing is compiled (and compiles nothing);
+    once compiled, a new problem loads both integrands from the cache by the model's data hash,
+    without building their symbolic expressions, and finds the same optimum."""
+    end = (np.radians(30.0), np.radians(15.0))
+    plain = SP.SplinePathProblem(small_model, compiled=True, cache_dir=tmp_path, build_missing=False)
+    assert not plain.compiled and plain.f_cost_and_gradient is None
+    assert not list(tmp_path.glob("*.so"))
+    SP.SplinePathProblem(small_model, compiled=True, cache_dir=tmp_path)  # compiles both
+    assert len(list(tmp_path.glob("path_cost_*.so"))) == 2
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a cache hit must not build the integrand's expressions")
+
+    nlp_model = SP.smoothed_model(small_model, SP.SplineSettings().ligament_smoothing)
+    build_point = SP.integrand_function
+
+    def point_integrand(model):  # the exact law's (for the reports) is still built; the NLP's is not
+        if model is nlp_model:
+            refuse()
+        return build_point(model)
+
+    monkeypatch.setattr(SP, "integrand_value_and_gradient", refuse)
+    monkeypatch.setattr(SP, "_integrand_source", refuse)
+    monkeypatch.setattr(SP, "integrand_function", point_integrand)
+    fast = SP.SplinePathProblem(small_model, compiled=True, cache_dir=tmp_path, build_missing=False)
+    assert fast.compiled and fast.f_cost_and_gradient is not None
+    a, b = plain.solve(end=end), fast.solve(end=end)
+    assert a.success and b.success and b.iterations == a.iterations
+    assert b.cost_final == pytest.approx(a.cost_final, rel=1e-10)

@@ -1,6 +1,7 @@
 """CLI: ``anklerehab plan`` (optimal path -> exercise plan + plots) and ``anklerehab export``."""
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -105,65 +106,60 @@ def _load_weights(path):
     return dict(TABLE_6_3_WEIGHTS) if path is None else load_weights_file(path)
 
 
-def _plots(out: Path, problem, result, start, end, weights):
-    """Fig 6.12a/b and 6.13 analogues as PNG next to the plan."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from anklecore.io import save_figure_atomic
+def _plot_data(out: Path, problem, result, start, end, weights):
+    """The numbers of the Fig 6.12a/b and 6.13 analogues (anklerehab.plan_plots) of a spline result."""
+    from anklerehab.plan_plots import PathCurves, PlotData
     from optimize.spline import KeypointSpline
 
     model = problem.model
-    paths = {"initial": result.keypoints_initial, "optimal": result.keypoints}
-    files = []
-    fig, ax = plt.subplots(figsize=(5, 4.5))
-    for label, P in paths.items():
-        pts = KeypointSpline(P).evaluate(np.linspace(0, 1, 300))
-        ax.plot(np.degrees(pts[:, 0]), np.degrees(pts[:, 1]), "--" if label == "initial" else "-", label=label)
-        ax.plot(np.degrees(P[:, 0]), np.degrees(P[:, 1]), "o", ms=5)
-    ax.set_xlabel("θa (deg, +PF)")
-    ax.set_ylabel("θs (deg, +INV)")
-    ax.set_title(f"Path and key points (C0 = {result.cost_initial:.4g}, Cf = {result.cost_final:.4g})")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    files.append(out.with_name(out.stem + "_path.png"))
-    save_figure_atomic(fig, files[-1], dpi=110)
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(6, 4))
     wv = problem.parameters(start, end, weights)[4:4 + problem.n_w]
-    fig2, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for label, P in paths.items():
+    paths = {}
+    for label, P in {"initial": result.keypoints_initial, "optimal": result.keypoints}.items():
         mid, c, dg = problem.profile(P, start, end, weights)
-        gam = (np.arange(len(c)) + 0.5) * dg
-        ax.plot(np.degrees(gam), c, "--" if label == "initial" else "-", label=label)
-        t_lig, _, _, _, M_a, M_s = model.f_static.map(mid.shape[0])(mid.T, np.repeat(np.asarray(model.p_nominal)[:, None], mid.shape[0], 1))
+        n = mid.shape[0]
+        t_lig, _, _, _, M_a, M_s = model.f_static.map(n)(mid.T, np.repeat(np.asarray(model.p_nominal)[:, None], n, 1))
         t_lig = np.asarray(t_lig)
-        for i, name in enumerate(model.ligament_names):
-            if wv[i] > 0:
-                axes[0].plot(np.degrees(gam), t_lig[i], "--" if label == "initial" else "-", label=f"{name} ({label})")
-        axes[1].plot(np.degrees(gam), np.linalg.norm(np.asarray(M_a), axis=0), "--" if label == "initial" else "-", label=f"|M_r,A| ({label})")
-        axes[1].plot(np.degrees(gam), np.linalg.norm(np.asarray(M_s), axis=0), "--" if label == "initial" else "-", label=f"|M_r,S| ({label})")
-    ax.set_xlabel("path length γ (deg)")
-    ax.set_ylabel("instantaneous cost [t; μ]ᵀ W [t; μ]")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    files.append(out.with_name(out.stem + "_cost.png"))
-    save_figure_atomic(fig, files[-1], dpi=110)
-    plt.close(fig)
-    axes[0].set_ylabel("tension (N)")
-    axes[1].set_ylabel("reaction moment (Nm)")
-    axes[1].set_xlabel("path length γ (deg)")
-    axes[0].legend(fontsize=7, ncol=2)
-    axes[1].legend(fontsize=7, ncol=2)
-    for a in axes:
-        a.grid(alpha=0.3)
-    files.append(out.with_name(out.stem + "_loads.png"))
-    save_figure_atomic(fig2, files[-1], dpi=110)
-    plt.close(fig2)
-    return [str(f) for f in files]
+        paths[label] = PathCurves(
+            spline_rad=KeypointSpline(P).evaluate(np.linspace(0, 1, 300)), keypoints_rad=np.asarray(P, float),
+            gamma_rad=(np.arange(len(c)) + 0.5) * dg, cost=c,
+            tensions_N={name: t_lig[i] for i, name in enumerate(model.ligament_names) if wv[i] > 0},
+            moment_ankle_Nm=np.linalg.norm(np.asarray(M_a), axis=0),
+            moment_subtalar_Nm=np.linalg.norm(np.asarray(M_s), axis=0))
+    files = tuple(out.with_name(out.stem + suffix) for suffix in ("_path.png", "_cost.png", "_loads.png"))
+    return PlotData(result.cost_initial, result.cost_final, paths, files)
+
+
+def _plots(out: Path, problem, result, start, end, weights, worker=None):
+    """Fig 6.12a/b and 6.13 analogues as PNG next to the plan: drawn by ``worker`` (a
+    plan_plots.PlotWorker started earlier), or here when there is none or it failed."""
+    from anklerehab import plan_plots
+
+    data = _plot_data(out, problem, result, start, end, weights)
+    if worker is not None:
+        try:
+            return worker.draw(data)
+        except (OSError, RuntimeError, ValueError) as exc:
+            log.debug("plot helper: %s; drawing in this process", exc)
+    return plan_plots.draw(data)
+
+
+@contextlib.contextmanager
+def _plot_worker(wanted: bool):
+    """A started plan_plots.PlotWorker when ``wanted`` (None if it cannot start: the figures are
+    then drawn in this process), stopped on the way out whatever happened."""
+    worker = None
+    if wanted:
+        from anklerehab.plan_plots import PlotWorker
+
+        try:
+            worker = PlotWorker()
+        except OSError as exc:
+            log.debug("plot helper not started (%s): drawing in this process", exc)
+    try:
+        yield worker
+    finally:
+        if worker is not None:
+            worker.close()
 
 
 def _log_iteration(iteration: int, objective: float, violation: float) -> None:
@@ -181,8 +177,8 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     ``model`` was built from (recorded in the plan's provenance, ``provenance.model``). ``progress``:
     log the collocation's Ipopt iterations (iteration, objective, constraint violation) as notices.
     ``compiled``: collocation through the generated C code of optimize.collocation_compiled, and
-    with ``build_compiled`` the spline's integrand through generated C code (the same NLPs; False:
-    the symbolic ones);
+    the spline's integrand through generated C code, where this model's is on disk (the same NLPs;
+    False: the symbolic ones);
     ``build_compiled``: compile the collocation's model library or the spline's integrand if this
     model has none yet (minutes, once per model; the default, as the CLI without ``--compile``: solve
     symbolically this time)."""
@@ -209,94 +205,95 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
                 raise AnkleRehabError(f"{option} needs --method collocation (the key-point spline of thesis 6.3 is "
                                       "a point-to-point path with its own constraints)")
     exercise_info = {"type": exercise, "method": method, "start_rad": list(start), "end_rad": list(end)}
-    # every pose asked for must be in the model's range and the robot's reach, before any work
-    asked = [("--from", start), ("--to", end)] + [(f"--via {k + 1}", v) for k, v in enumerate(via or [])]
-    for option, pose in asked:
-        model.check_pose(pose, option)
-        problem_text = PL.outside_stroke([pose], model=model, platform=plat, what=option)
-        if problem_text:
-            raise AnkleRehabError(f"the robot cannot reach {problem_text}")
-    if method == "spline":
-        free_end = (False, True) if (np.allclose(start, SP.TABLE_6_3_START) and np.allclose(end, SP.TABLE_6_3_END)) else (False, False)
-        settings = SP.SplineSettings(n_segments=segments, end_free=free_end)
-        # the integrand as generated C code (cached on disk; the same cost and optimum, SplinePathProblem)
-        # one solve: the casadi integrand (build 0.7 s + solve 0.6 s) is quicker than loading the
-        # compiled one and building its fused gradient (1.4-1.9 s + 0.1 s); compiled only on request
-        problem = SP.SplinePathProblem(model, settings, compiled=compiled and build_compiled)
-        res = problem.solve(start, end, weights)
-        summary = {"status": res.status, "success": res.success, "method": "spline",
-                   "cost_initial": res.cost_initial, "cost_final": res.cost_final, "ratio": res.ratio,
-                   "iterations": res.iterations, "solve_time_s": res.solve_time_s,
-                   "end_deg": np.degrees(res.end_rad).tolist(), "keypoints_deg": np.degrees(res.keypoints).tolist()}
-        if not res.success:
-            raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
-        T = duration if duration is not None else SP.min_jerk_duration(res.length_final_rad)
-        t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
-        motion = PL.actuator_motion(q, qd, model=model, platform=plat)  # also the plan's, below
-        problem_text = PL.outside_stroke(q, model=model, platform=plat, what="the optimal path passes", motion=motion)
-        if problem_text:  # the key-point NLP (thesis 6.3) knows the ankle, not the robot
-            raise SolverError(f"plan: {problem_text}; no plan written. Collocation keeps the stroke: "
-                              "--method collocation")
-        # the actuators' top speed: the default duration is lengthened to respect it (speeds scale
-        # with 1/T along the same path); a duration asked for that needs more is refused
-        speed = float(np.max(np.abs(motion[3])))
-        if plat.speed_max is not None and speed > plat.speed_max:
-            T_min = T * speed / plat.speed_max
-            if duration is not None:
-                raise AnkleRehabError(f"--duration = {duration:g} s: the path needs an actuator speed of {speed:.4f} m/s, "
-                                      f"above the actuators' top speed {plat.speed_max:g} m/s; allowed >= {T_min:.2f} s")
-            log.info("duration %.2f s -> %.2f s: the path needs %.4f m/s of the actuators at %.2f s, above their "
-                     "top speed %g m/s", T, 1.01 * T_min, speed, T, plat.speed_max)
-            T = 1.01 * T_min
+    # the figures' helper process imports matplotlib while this one builds and solves
+    with _plot_worker(plots and out is not None and method == "spline") as worker:
+        # every pose asked for must be in the model's range and the robot's reach, before any work
+        asked = [("--from", start), ("--to", end)] + [(f"--via {k + 1}", v) for k, v in enumerate(via or [])]
+        for option, pose in asked:
+            model.check_pose(pose, option)
+            problem_text = PL.outside_stroke([pose], model=model, platform=plat, what=option)
+            if problem_text:
+                raise AnkleRehabError(f"the robot cannot reach {problem_text}")
+        if method == "spline":
+            free_end = (False, True) if (np.allclose(start, SP.TABLE_6_3_START) and np.allclose(end, SP.TABLE_6_3_END)) else (False, False)
+            settings = SP.SplineSettings(n_segments=segments, end_free=free_end)
+            # the integrand as generated C code when this model's is on disk (or --compile builds it);
+            # else the casadi integrand (the same cost and optimum, SplinePathProblem)
+            problem = SP.SplinePathProblem(model, settings, compiled=compiled, build_missing=build_compiled)
+            res = problem.solve(start, end, weights)
+            summary = {"status": res.status, "success": res.success, "method": "spline",
+                       "cost_initial": res.cost_initial, "cost_final": res.cost_final, "ratio": res.ratio,
+                       "iterations": res.iterations, "solve_time_s": res.solve_time_s,
+                       "end_deg": np.degrees(res.end_rad).tolist(), "keypoints_deg": np.degrees(res.keypoints).tolist()}
+            if not res.success:
+                raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
+            T = duration if duration is not None else SP.min_jerk_duration(res.length_final_rad)
             t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
-            motion = PL.actuator_motion(q, qd, model=model, platform=plat)
-        impedance = PL.impedance_schedule(t_key)
-        limits = {"end_tolerance_rad": list(settings.end_tolerance_rad), "proximity_rad": settings.proximity_rad}
-        stats = dict(res.stats, cost_initial=res.cost_initial, cost_final=res.cost_final,
-                     keypoints_rad=res.keypoints.tolist(), keypoints_initial_rad=res.keypoints_initial.tolist())
-    else:
-        motion = None
-        ex = build_exercise(exercise, start, end, duration, via, amplitude, hold_s, periodic)
-        limits = C.Limits() if limits is None else limits
-        n_intervals = intervals if intervals is not None else max(8 * segments, 30, 10 * (len(ex.waypoints) - 1))
-        settings = C.CollocationSettings(n_intervals=n_intervals, scheme=scheme, free_time=free_time)
-        C.check_reachable(ex, limits, free_time, settings.duration_bounds_s)   # before any build or compile
-        report = _log_iteration if progress else None
-        if compiled:
-            from optimize.collocation_compiled import compiled_problem
-            problem = compiled_problem(model, plat, ex, settings, progress=report, build_missing=build_compiled)
+            motion = PL.actuator_motion(q, qd, model=model, platform=plat)  # also the plan's, below
+            problem_text = PL.outside_stroke(q, model=model, platform=plat, what="the optimal path passes", motion=motion)
+            if problem_text:  # the key-point NLP (thesis 6.3) knows the ankle, not the robot
+                raise SolverError(f"plan: {problem_text}; no plan written. Collocation keeps the stroke: "
+                                  "--method collocation")
+            # the actuators' top speed: the default duration is lengthened to respect it (speeds scale
+            # with 1/T along the same path); a duration asked for that needs more is refused
+            speed = float(np.max(np.abs(motion[3])))
+            if plat.speed_max is not None and speed > plat.speed_max:
+                T_min = T * speed / plat.speed_max
+                if duration is not None:
+                    raise AnkleRehabError(f"--duration = {duration:g} s: the path needs an actuator speed of {speed:.4f} m/s, "
+                                          f"above the actuators' top speed {plat.speed_max:g} m/s; allowed >= {T_min:.2f} s")
+                log.info("duration %.2f s -> %.2f s: the path needs %.4f m/s of the actuators at %.2f s, above their "
+                         "top speed %g m/s", T, 1.01 * T_min, speed, T, plat.speed_max)
+                T = 1.01 * T_min
+                t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
+                motion = PL.actuator_motion(q, qd, model=model, platform=plat)
+            impedance = PL.impedance_schedule(t_key)
+            limits = {"end_tolerance_rad": list(settings.end_tolerance_rad), "proximity_rad": settings.proximity_rad}
+            stats = dict(res.stats, cost_initial=res.cost_initial, cost_final=res.cost_final,
+                         keypoints_rad=res.keypoints.tolist(), keypoints_initial_rad=res.keypoints_initial.tolist())
         else:
-            problem = C.CollocationProblem(model, plat, ex, settings)
-            problem.progress = report
-        res = problem.solve(ex, limits=limits, weights={k: v for k, v in weights.items()})
-        # the cost of the straight-line minimum-jerk guess is the reference
-        summary = {"status": res.status, "success": res.success, "method": "collocation", "exercise": exercise,
-                   "scheme": scheme, "n_intervals": n_intervals, "free_time": bool(free_time),
-                   "cost_initial": res.cost_initial, "cost_final": res.cost, "iterations": res.iterations,
-                   "solve_time_s": res.solve_time_s, "end_deg": np.degrees(res.q[-1]).tolist(),
-                   "waypoints_deg": np.degrees(ex.points).tolist(),
-                   "exact_law": res.stats["exact_law"]}  # the optimum re-evaluated with the exact ligament law
-        if not res.success:
-            raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
-        t, q, qd = PL.resample(res.t, res.q, res.qdot, period)
-        impedance = PL.impedance_schedule([0.0, t[-1]])
-        limits = dict(limits.as_dict(), actuator_speed_max_m_s=res.stats["actuator_speed_max_m_s"])
-        stats = dict(res.stats, cost=res.cost, cost_initial=res.cost_initial)
-        exercise_info.update(waypoints_rad=ex.points.tolist(), cyclic=ex.cyclic,
-                             hold_s=ex.hold_fraction * res.duration_s, scheme=scheme, free_time=bool(free_time))
-    plan = PL.build_plan(t, q, qd, model=model, platform=plat,
-                         exercise=exercise_info,
-                         limits=limits, weights=weights, solver=stats, control_period_s=period, impedance=impedance,
-                         motion=motion, extra_provenance={"model": model_provenance(model, model_file)})
-    if out is not None:
-        PL.save_plan(plan, out)
-        summary["plan"] = str(out)
-        if plots and method == "spline":
-            summary["plots"] = _plots(Path(out), problem, res, start, end, weights)
-    summary["duration_s"] = float(t[-1])
-    summary["actuator_speed_peak_m_s"] = float(np.max(np.abs(plan["trajectory"]["actuator_velocities_m_s"])))
-    summary["actuator_speed_max_m_s"] = plan["limits"].get("actuator_speed_max_m_s")
-    return summary
+            motion = None
+            ex = build_exercise(exercise, start, end, duration, via, amplitude, hold_s, periodic)
+            limits = C.Limits() if limits is None else limits
+            n_intervals = intervals if intervals is not None else max(8 * segments, 30, 10 * (len(ex.waypoints) - 1))
+            settings = C.CollocationSettings(n_intervals=n_intervals, scheme=scheme, free_time=free_time)
+            C.check_reachable(ex, limits, free_time, settings.duration_bounds_s)   # before any build or compile
+            report = _log_iteration if progress else None
+            if compiled:
+                from optimize.collocation_compiled import compiled_problem
+                problem = compiled_problem(model, plat, ex, settings, progress=report, build_missing=build_compiled)
+            else:
+                problem = C.CollocationProblem(model, plat, ex, settings)
+                problem.progress = report
+            res = problem.solve(ex, limits=limits, weights={k: v for k, v in weights.items()})
+            # the cost of the straight-line minimum-jerk guess is the reference
+            summary = {"status": res.status, "success": res.success, "method": "collocation", "exercise": exercise,
+                       "scheme": scheme, "n_intervals": n_intervals, "free_time": bool(free_time),
+                       "cost_initial": res.cost_initial, "cost_final": res.cost, "iterations": res.iterations,
+                       "solve_time_s": res.solve_time_s, "end_deg": np.degrees(res.q[-1]).tolist(),
+                       "waypoints_deg": np.degrees(ex.points).tolist(),
+                       "exact_law": res.stats["exact_law"]}  # the optimum re-evaluated with the exact ligament law
+            if not res.success:
+                raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
+            t, q, qd = PL.resample(res.t, res.q, res.qdot, period)
+            impedance = PL.impedance_schedule([0.0, t[-1]])
+            limits = dict(limits.as_dict(), actuator_speed_max_m_s=res.stats["actuator_speed_max_m_s"])
+            stats = dict(res.stats, cost=res.cost, cost_initial=res.cost_initial)
+            exercise_info.update(waypoints_rad=ex.points.tolist(), cyclic=ex.cyclic,
+                                 hold_s=ex.hold_fraction * res.duration_s, scheme=scheme, free_time=bool(free_time))
+        plan = PL.build_plan(t, q, qd, model=model, platform=plat,
+                             exercise=exercise_info,
+                             limits=limits, weights=weights, solver=stats, control_period_s=period, impedance=impedance,
+                             motion=motion, extra_provenance={"model": model_provenance(model, model_file)})
+        if out is not None:
+            PL.save_plan(plan, out)
+            summary["plan"] = str(out)
+            if plots and method == "spline":
+                summary["plots"] = _plots(Path(out), problem, res, start, end, weights, worker)
+        summary["duration_s"] = float(t[-1])
+        summary["actuator_speed_peak_m_s"] = float(np.max(np.abs(plan["trajectory"]["actuator_velocities_m_s"])))
+        summary["actuator_speed_max_m_s"] = plan["limits"].get("actuator_speed_max_m_s")
+        return summary
 
 
 def register(group) -> None:
@@ -328,9 +325,10 @@ def register(group) -> None:
                   help="solve the NLP through CasADi's symbolic functions instead of the generated, cached C code "
                        "(the same problem and optimum)")
     @click.option("--compile", "compile_", is_flag=True,
-                  help="compile this model's planner code now if it has none (collocation: a few minutes, once "
-                       "per model; later plans with the model then solve in about a second; spline: its path-cost "
-                       "integrand). Without it a model not compiled yet is solved symbolically (the same optimum)")
+                  help="compile this model's planner code now if it has none (collocation: about 7 minutes and 3 GB of "
+                       "memory, once per model; later plans with the model then solve in under a second; spline: its "
+                       "path-cost integrand, a few minutes). Without it a model not compiled yet is solved "
+                       "symbolically (the same optimum); once compiled, every plan uses the compiled code")
     @click.option("--out", type=click.Path(dir_okay=False), required=True, help="plan JSON to write")
     @model_options
     @click.option("--json", "as_json", is_flag=True, help="print a JSON summary")
