@@ -1,18 +1,21 @@
 """The spline plan's three figures (thesis Fig 6.12a/b and 6.13 analogues), drawn from plain numbers.
 
-``plan`` computes the numbers (``PlotData``, from the model's CasADi functions) and draws them in
-a helper process (``PlotWorker``) that it starts before it builds the problem: the helper imports
-matplotlib (~0.5 s) on the second core while the main process solves, so the figures add about
-their drawing time to the command instead of their import too. ``draw`` is the one definition of
-the figures; without the helper (it failed to start or to draw) ``plan`` draws in its own process.
+``plan`` computes the numbers (``PlotData``, from the model's CasADi functions) and has them drawn
+by a helper process (``PlotWorker``) that it starts before it builds the problem: the helper
+imports matplotlib (~0.5 s) on the second core while the main process solves, and draws while the
+main process times the path and writes the plan. The helper returns PNG bytes; ``plan`` writes them
+(each atomically) only once the plan itself is saved, so a refused plan leaves no figures.
+``render`` is the one definition of the figures; without the helper (it failed to start or to
+draw) ``plan`` renders them in its own process.
 """
 from __future__ import annotations
 
-import json
+import io
 import os
 import pickle
 import subprocess
 import sys
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,14 +47,21 @@ class PlotData:
     files: tuple  # the three PNGs: path, cost, loads
 
 
-def draw(data: PlotData) -> list[str]:
-    """Write the three PNGs of ``data`` (each atomically) and return their paths."""
+def render(data: PlotData) -> dict:
+    """The three PNGs of ``data``: {file path: PNG bytes}."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from anklecore.io import save_figure_atomic
+
+    images = {}
+
+    def keep(figure, path):
+        buffer = io.BytesIO()
+        figure.savefig(buffer, format="png", dpi=110)
+        images[str(path)] = buffer.getvalue()
+        plt.close(figure)
 
     style = {"initial": "--", "optimal": "-"}
     fig, ax = plt.subplots(figsize=(5, 4.5))
@@ -63,8 +73,7 @@ def draw(data: PlotData) -> list[str]:
     ax.set_title(f"Path and key points (C0 = {data.cost_initial:.4g}, Cf = {data.cost_final:.4g})")
     ax.legend()
     ax.grid(alpha=0.3)
-    save_figure_atomic(fig, data.files[0], dpi=110)
-    plt.close(fig)
+    keep(fig, data.files[0])
 
     fig, ax = plt.subplots(figsize=(6, 4))
     fig2, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
@@ -79,8 +88,7 @@ def draw(data: PlotData) -> list[str]:
     ax.set_ylabel("instantaneous cost [t; μ]ᵀ W [t; μ]")
     ax.legend()
     ax.grid(alpha=0.3)
-    save_figure_atomic(fig, data.files[1], dpi=110)
-    plt.close(fig)
+    keep(fig, data.files[1])
     axes[0].set_ylabel("tension (N)")
     axes[1].set_ylabel("reaction moment (Nm)")
     axes[1].set_xlabel("path length γ (deg)")
@@ -88,34 +96,72 @@ def draw(data: PlotData) -> list[str]:
     axes[1].legend(fontsize=7, ncol=2)
     for a in axes:
         a.grid(alpha=0.3)
-    save_figure_atomic(fig2, data.files[2], dpi=110)
-    plt.close(fig2)
-    return [str(f) for f in data.files]
+    keep(fig2, data.files[2])
+    return images
+
+
+def write(images: dict) -> list[str]:
+    """Write ``render``'s PNGs, each atomically; their paths."""
+    from anklecore.io import atomic_write
+
+    for path, png in images.items():
+        with atomic_write(path, "wb") as handle:
+            handle.write(png)
+    return list(images)
 
 
 class PlotWorker:
-    """A helper process that imports matplotlib now and draws one ``PlotData`` when given it."""
+    """A helper process that imports matplotlib at once and renders one ``PlotData`` when sent it."""
 
     def __init__(self) -> None:
         env = dict(os.environ, MPLBACKEND="Agg")
         self._proc = subprocess.Popen([sys.executable, "-m", "anklerehab.plan_plots"], stdin=subprocess.PIPE,
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+        self._sender = None
 
-    def draw(self, data: PlotData, timeout_s: float = WORKER_TIMEOUT_S) -> list[str]:
-        """The files the helper wrote; raises RuntimeError (with its message) when it did not."""
+    def send(self, data: PlotData) -> None:
+        """Hand ``data`` to the helper and return at once (the pipe is written by a thread: the
+        helper reads only once matplotlib is imported)."""
+        payload = pickle.dumps(data)
+
+        def write():
+            try:
+                with self._proc.stdin as pipe:
+                    pipe.write(payload)
+            except (BrokenPipeError, OSError, ValueError):  # a helper that died: images() reports it
+                pass
+
+        self._sender = threading.Thread(target=write, daemon=True)
+        self._sender.start()
+
+    @property
+    def sent(self) -> bool:
+        return self._sender is not None
+
+    def images(self, timeout_s: float = WORKER_TIMEOUT_S) -> dict:
+        """The helper's ``render`` of what was sent; RuntimeError (with its message) if it failed."""
+        self._sender.join(timeout_s)
+        self._proc.stdin = None  # closed by the sender: communicate() must not flush it
         try:
-            out, err = self._proc.communicate(pickle.dumps(data), timeout=timeout_s)
+            out, err = self._proc.communicate(timeout=timeout_s)
         except subprocess.TimeoutExpired:
             self.close()
             raise RuntimeError(f"the plot helper did not finish within {timeout_s:g} s") from None
         if self._proc.returncode != 0:
-            raise RuntimeError(err.decode(errors="replace").strip().splitlines()[-1:] or "the plot helper failed")
-        return json.loads(out)
+            lines = err.decode(errors="replace").strip().splitlines()
+            raise RuntimeError(lines[-1] if lines else f"the plot helper exited with {self._proc.returncode}")
+        images = pickle.loads(out)
+        if not isinstance(images, dict) or not all(isinstance(v, bytes) for v in images.values()):
+            raise RuntimeError("the plot helper returned no images")
+        return images
 
     def close(self) -> None:
         """Stop the helper if it is still running (the plan failed before its figures)."""
-        if self._proc.returncode is None:  # not finished through draw
+        if self._proc.returncode is None:  # not finished through images()
             self._proc.kill()
+            if self._sender is not None:
+                self._sender.join(5.0)
+                self._proc.stdin = None
             self._proc.communicate()
 
 
@@ -131,7 +177,7 @@ def main() -> int:
     if not isinstance(data, plan_plots.PlotData):
         print("plan_plots: expected PlotData on stdin", file=sys.stderr)
         return 2
-    sys.stdout.write(json.dumps(plan_plots.draw(data)))
+    sys.stdout.buffer.write(pickle.dumps(plan_plots.render(data)))
     return 0
 
 

@@ -1,6 +1,6 @@
-"""The spline plan's figures: drawn by a helper process started before the solve, or in the plan's
-own process when the helper cannot start or fails; the same three PNGs either way, and no helper
-is left running when a plan fails."""
+"""The spline plan's figures: rendered by a helper process started before the solve, or in the
+plan's own process when the helper cannot start or fails; the same three PNGs either way, written
+only with the plan, and no helper is left running when a plan fails."""
 from __future__ import annotations
 
 import math
@@ -45,7 +45,7 @@ def workers(monkeypatch):
 def test_the_helper_draws_the_three_figures(tmp_path, model, workers):
     summary = plan_cmd.run_plan((0.0, 0.0), TARGET, model=model, out=tmp_path / "plan.json")
     assert [p.rsplit("_", 1)[1] for p in summary["plots"]] == ["path.png", "cost.png", "loads.png"]
-    assert len(workers) == 1 and workers[0]._proc.returncode == 0   # drawn by the helper, which exited cleanly
+    assert len(workers) == 1 and workers[0].sent and workers[0]._proc.returncode == 0   # the helper's, exited cleanly
     _pngs(summary["plots"])
 
 
@@ -59,19 +59,33 @@ def test_without_the_helper_the_plan_draws_the_same_figures_itself(tmp_path, mod
 
     monkeypatch.undo()
 
-    def broken(self, data, timeout_s=plan_plots.WORKER_TIMEOUT_S):
+    def broken(self, timeout_s=plan_plots.WORKER_TIMEOUT_S):
         self.close()
         raise RuntimeError("helper crashed")
 
-    monkeypatch.setattr(plan_plots.PlotWorker, "draw", broken)
+    monkeypatch.setattr(plan_plots.PlotWorker, "images", broken)
     again = plan_cmd.run_plan((0.0, 0.0), TARGET, model=model, out=tmp_path / "c.json")["plots"]
     assert _pngs(again) == _pngs(by_helper)
 
 
-def test_a_failed_plan_leaves_no_helper_running(tmp_path, model, workers):
+def test_a_failed_plan_leaves_no_helper_running_and_no_figures(tmp_path, model, workers):
     with pytest.raises(AnkleRehabError, match="cannot reach"):
         plan_cmd.run_plan((0.0, 0.0), (math.radians(40), math.radians(25)), model=model, out=tmp_path / "x.json")
     assert len(workers) == 1 and workers[0]._proc.poll() is not None
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_plan_refused_after_its_solve_writes_no_figures(tmp_path, model, workers):
+    """The figures' data reach the helper right after the solve; a plan refused after that (a
+    duration the actuators cannot follow) still writes neither the plan nor its figures."""
+    from robot_interface.platform import default_platform
+    from standins import FunctionPlatform
+
+    real = default_platform()
+    slow = FunctionPlatform(real.lengths, real.jacobian, real.n_links, length_range=real.length_range, speed_max=0.01)
+    with pytest.raises(AnkleRehabError, match="top speed"):
+        plan_cmd.run_plan((0.0, 0.0), TARGET, duration=2.0, model=model, platform=slow, out=tmp_path / "x.json")
+    assert len(workers) == 1 and workers[0].sent and workers[0]._proc.poll() is not None
     assert not list(tmp_path.iterdir())
 
 

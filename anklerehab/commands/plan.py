@@ -5,6 +5,7 @@ import contextlib
 import dataclasses
 import logging
 import math
+import pickle
 from pathlib import Path
 
 import click
@@ -130,17 +131,17 @@ def _plot_data(out: Path, problem, result, start, end, weights):
 
 
 def _plots(out: Path, problem, result, start, end, weights, worker=None):
-    """Fig 6.12a/b and 6.13 analogues as PNG next to the plan: drawn by ``worker`` (a
-    plan_plots.PlotWorker started earlier), or here when there is none or it failed."""
+    """Fig 6.12a/b and 6.13 analogues as PNG next to the plan (written once the plan is saved):
+    rendered by ``worker`` (a plan_plots.PlotWorker sent the data earlier), or here when there is
+    none or it failed."""
     from anklerehab import plan_plots
 
-    data = _plot_data(out, problem, result, start, end, weights)
-    if worker is not None:
+    if worker is not None and worker.sent:
         try:
-            return worker.draw(data)
-        except (OSError, RuntimeError, ValueError) as exc:
+            return plan_plots.write(worker.images())
+        except (OSError, RuntimeError, ValueError, EOFError, pickle.UnpicklingError) as exc:
             log.debug("plot helper: %s; drawing in this process", exc)
-    return plan_plots.draw(data)
+    return plan_plots.write(plan_plots.render(_plot_data(out, problem, result, start, end, weights)))
 
 
 @contextlib.contextmanager
@@ -170,7 +171,7 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
              period=None, model=None, platform=None, plots=True, exercise="point_to_point", via=None,
              amplitude=None, hold_s=None, limits=None, scheme="trapezoidal", intervals=None,
              free_time=False, periodic=False, model_file=None, progress=False, compiled=True,
-             build_compiled=False) -> dict:
+             build_compiled=False, plot_worker=None) -> dict:
     """The ``plan`` command as a function: returns the JSON summary; writes the plan only on success.
     ``exercise`` other than point_to_point, ``limits`` (a collocation.Limits), ``scheme``,
     ``intervals`` and ``free_time`` are for the collocation method. ``model_file``: the model file
@@ -181,7 +182,9 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
     False: the symbolic ones);
     ``build_compiled``: compile the collocation's model library or the spline's integrand if this
     model has none yet (minutes, once per model; the default, as the CLI without ``--compile``: solve
-    symbolically this time)."""
+    symbolically this time). ``plot_worker``: a started anklerehab.plan_plots.PlotWorker to render
+    the spline's figures (the CLI starts it before it loads the model); by default one is started
+    here when there are figures to draw."""
     from biomech.model import build_default_model
     from optimize import collocation as C
     from plans import format as PL
@@ -206,7 +209,8 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
                                       "a point-to-point path with its own constraints)")
     exercise_info = {"type": exercise, "method": method, "start_rad": list(start), "end_rad": list(end)}
     # the figures' helper process imports matplotlib while this one builds and solves
-    with _plot_worker(plots and out is not None and method == "spline") as worker:
+    with _plot_worker(plot_worker is None and plots and out is not None and method == "spline") as own:
+        worker = own if plot_worker is None else plot_worker
         # every pose asked for must be in the model's range and the robot's reach, before any work
         asked = [("--from", start), ("--to", end)] + [(f"--via {k + 1}", v) for k, v in enumerate(via or [])]
         for option, pose in asked:
@@ -227,6 +231,8 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
                        "end_deg": np.degrees(res.end_rad).tolist(), "keypoints_deg": np.degrees(res.keypoints).tolist()}
             if not res.success:
                 raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
+            if worker is not None:  # drawn while the path is timed and the plan written
+                worker.send(_plot_data(Path(out), problem, res, start, end, weights))
             T = duration if duration is not None else SP.min_jerk_duration(res.length_final_rad)
             t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
             motion = PL.actuator_motion(q, qd, model=model, platform=plat)  # also the plan's, below
@@ -338,6 +344,22 @@ def register(group) -> None:
 
         The ligament costs and limits are those of the model (--knee, --model); the plan records
         the model's data hash, knee angle and model file, and ``execute`` checks them."""
+        # the spline's figures are rendered by a helper process; started first, its matplotlib import
+        # overlaps the model's loading and the solve
+        with _plot_worker(method == "spline") as worker:
+            summary = _plan_command(from_, to, method, exercise, via, amplitude, hold_s, periodic, segments, duration,
+                                    weights, limits_file, scheme, intervals, free_time, symbolic, compile_, out,
+                                    knee_deg, model_file, as_json, worker)
+        if as_json:
+            from anklerehab.output import emit_json
+            emit_json(summary)
+        else:
+            click.echo(f"{summary['status']}: cost {summary['cost_initial']} -> {summary['cost_final']}, "
+                       f"{summary['iterations']} iterations, {summary['solve_time_s']:.3f} s; plan {out}")
+
+    def _plan_command(from_, to, method, exercise, via, amplitude, hold_s, periodic, segments, duration, weights,
+                      limits_file, scheme, intervals, free_time, symbolic, compile_, out, knee_deg, model_file, as_json,
+                      worker):
         from optimize.collocation import CYCLE_KINDS
 
         from anklecore.io import check_output_file
@@ -369,13 +391,8 @@ def register(group) -> None:
                            exercise=exercise, via=via_points, amplitude=amplitude_rad,
                            hold_s=hold_s, limits=limits, scheme=scheme, intervals=intervals, free_time=free_time,
                            periodic=periodic, model_file=model_file, progress=not as_json,
-                           compiled=not symbolic, build_compiled=compile_)
-        if as_json:
-            from anklerehab.output import emit_json
-            emit_json(summary)
-        else:
-            click.echo(f"{summary['status']}: cost {summary['cost_initial']} -> {summary['cost_final']}, "
-                       f"{summary['iterations']} iterations, {summary['solve_time_s']:.3f} s; plan {out}")
+                           compiled=not symbolic, build_compiled=compile_, plot_worker=worker)
+        return summary
 
     @group.command("export")
     @click.argument("plan_file", type=click.Path(dir_okay=False))
