@@ -321,10 +321,12 @@ class CompiledCollocationProblem(C.CollocationProblem):
         moved to the new waypoints. Its q, q̇, q̈ change by the difference of the two exercises'
         minimum-jerk guesses (exact at the waypoints), the forces by what that change of motion
         needs (``forces_for``), the ligament states stay, and the lifted outputs are re-evaluated so
-        that the lifting rows hold. Over three new targets of the default model's point-to-point
-        move: 6/8/7 Ipopt iterations instead of 6/9/9 from the previous solution as it is, the same
-        optima. That previous solution itself for Hermite-Simpson, a free duration, or
-        ``move_warm_start = False``."""
+        that the lifting rows hold. Measured on the default model, N = 100, new target / back /
+        new target (``python -m bench optimize``'s exercises), Ipopt iterations moved against the
+        previous solution as it is: point to point 7/6/7 against 5/6/5, cycle 4/6/4 against 6/6/6,
+        hold 6/5/6 against 6/300/6 (the unmoved start back to the first target ran into the
+        iteration limit); the same optima. That previous solution itself for Hermite-Simpson, a
+        free duration, or ``move_warm_start = False``."""
         z, _, _, previous = self._last
         s = self.settings
         if not self.move_warm_start or s.scheme != "trapezoidal" or s.free_time:
