@@ -231,7 +231,7 @@ def run_plan(start, end, method="spline", segments=4, duration=None, weights=Non
                        "end_deg": np.degrees(res.end_rad).tolist(), "keypoints_deg": np.degrees(res.keypoints).tolist()}
             if not res.success:
                 raise SolverError(f"plan: the optimisation did not converge (Ipopt: {res.status}); no plan written")
-            if worker is not None:  # drawn while the path is timed and the plan written
+            if worker is not None and plots and out is not None:  # drawn while the path is timed and the plan written
                 worker.send(_plot_data(Path(out), problem, res, start, end, weights))
             T = duration if duration is not None else SP.min_jerk_duration(res.length_final_rad)
             t, q, qd, t_key = SP.timed_path(res.keypoints, T, period)
