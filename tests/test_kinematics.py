@@ -246,13 +246,16 @@ def test_least_squares_best_fit_on_perturbed_rotations(axes):
     q = ca.SX.sym("q", 2)
     R_meas = ca.SX.sym("R", 3, 3)
     f_cost = ca.Function("c", [q, R_meas], [ca.sumsqr(axes.R_G_foot(q) - R_meas)])
-    for q_true in random_q(15):
-        noise = Rotation.from_rotvec(RNG.normal(scale=3 * DEG, size=3)).as_matrix()
+    # its own generator: the module's shared one draws differently with the order pytest-xdist runs
+    # the tests in, and a draw can then happen to lie almost on the biaxial surface
+    rng = np.random.default_rng(4)
+    for q_true in np.column_stack([rng.uniform(-0.8, 0.8, 15), rng.uniform(-0.6, 0.6, 15)]):
+        noise = Rotation.from_rotvec(rng.normal(scale=3 * DEG, size=3)).as_matrix()
         R = noise @ axes.foot_rotation_np(q_true)
         q_ls = axes.joint_angles(R, "lstsq", q0=[0.0, 0.0])
         c_ls = float(f_cost(q_ls, R))
         assert c_ls > 1e-6  # really off the biaxial surface
-        for dq in RNG.normal(scale=1e-3, size=(20, 2)):
+        for dq in rng.normal(scale=1e-3, size=(20, 2)):
             assert c_ls <= float(f_cost(q_ls + dq, R)) + 1e-15
         # spec ch4 section 2.4: the MEM solution is a stationary point of the same cost
         np.testing.assert_allclose(axes.joint_angles(R, "mem"), q_ls, atol=1e-7)
