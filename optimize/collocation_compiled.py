@@ -60,6 +60,10 @@ _ROOT = Path(__file__).resolve().parent.parent
 #: the NLP library evaluates its per-node functions (model, Jacobian, Hessian: ~3/4 of a solve at
 #: N = 100) with OpenMP threads (the threads: $OMP_NUM_THREADS, default every core); same results
 NLP_MAP, NLP_FLAGS = ("openmp", 2), ("-fopenmp",)
+#: a warm start not converged after this many Ipopt iterations gives way to the next start (a cold
+#: solve of the bench's exercises takes 12-16; the unmoved start of a hold back to its first target
+#: wandered to the 300-iteration limit)
+WARM_MAX_ITER = 60
 
 
 def source_digest(paths) -> str:
@@ -201,8 +205,25 @@ def nlp_library(model, platform, exercise, settings, nodes, cache_dir=None) -> P
         bounds = ca.Function("nlp_bounds", [o.p], [o.lbg, o.ubg], ["p"], ["lbg", "ubg"])
         return _generate([nlp, f_only, g_only, grad_f, pr._jac_g, pr._hess_lag, bounds, _layout(pr)])
 
-    return compile_generated("collocation_nlp", nlp_key(model, platform, exercise, settings), generate, opt="-O2",
-                             link=[nodes["_library"]], cache_dir=cache_dir, extra_flags=NLP_FLAGS)
+    lib = compile_generated("collocation_nlp", nlp_key(model, platform, exercise, settings), generate, opt="-O2",
+                            link=[nodes["_library"]], cache_dir=cache_dir, extra_flags=NLP_FLAGS)
+    _keep_loaded(lib)
+    return lib
+
+
+_RESIDENT: set = set()
+
+
+def _keep_loaded(lib: Path) -> None:
+    """Load the NLP library once more, with RTLD_NODELETE, so that it stays in the process: its
+    OpenMP worker threads (libgomp, loaded with it) outlive the casadi objects that use it, and
+    casadi unloading it under them when the last of those was freed crashed the process
+    (segmentation fault; tests/test_collocation_compiled.py)."""
+    import ctypes
+
+    if str(lib) not in _RESIDENT:
+        ctypes.CDLL(str(lib), mode=os.RTLD_NOW | getattr(os, "RTLD_NODELETE", 0))
+        _RESIDENT.add(str(lib))
 
 
 class _Progress(ca.Callback):
@@ -290,8 +311,11 @@ class CompiledCollocationProblem(C.CollocationProblem):
         key = (tol, warm, with_progress)
         if key not in self._solvers:
             # calc_lam_p: the multipliers of the bounds and parameters would need derivatives the libraries do not carry
+            ipopt = C.ipopt_options(self.settings, tol, warm)
+            if warm:  # a warm start that has not converged by then is replaced (see solve)
+                ipopt["max_iter"] = min(int(ipopt["max_iter"]), WARM_MAX_ITER)
             opts = {"print_time": False, "calc_lam_p": False, "calc_lam_x": False, "no_nlp_grad": True,
-                    "ipopt": C.ipopt_options(self.settings, tol, warm)}
+                    "ipopt": ipopt}
             cb = None
             if with_progress:
                 cb = _Progress(self._report, self._nz, self._ng, self._np)
@@ -313,20 +337,22 @@ class CompiledCollocationProblem(C.CollocationProblem):
     def _block(self, z, name, rows):
         return z[self._idx["x_" + name]].reshape(rows, -1, order="F")
 
-    #: warm re-solves start from the previous solution moved to the new waypoints (False: as it is)
+    #: a warm re-solve that fails from the previous solution tries it moved to the new waypoints
+    #: (False: straight to the cold start)
     move_warm_start = True
 
     def warm_start_point(self, exercise: C.Exercise, p, wv) -> np.ndarray:
-        """The scaled variables a warm re-solve for ``exercise`` starts from: the previous solution
-        moved to the new waypoints. Its q, q̇, q̈ change by the difference of the two exercises'
+        """The second start of a warm re-solve for ``exercise`` (the first is the previous solution
+        as it is): the previous solution moved to the new waypoints. Its q, q̇, q̈ change by the difference of the two exercises'
         minimum-jerk guesses (exact at the waypoints), the forces by what that change of motion
         needs (``forces_for``), the ligament states stay, and the lifted outputs are re-evaluated so
         that the lifting rows hold. Measured on the default model, N = 100, new target / back /
         new target (``python -m bench optimize``'s exercises), Ipopt iterations moved against the
         previous solution as it is: point to point 7/6/7 against 5/6/5, cycle 4/6/4 against 6/6/6,
         hold 6/5/6 against 6/300/6 (the unmoved start back to the first target ran into the
-        iteration limit); the same optima. That previous solution itself for Hermite-Simpson, a
-        free duration, or ``move_warm_start = False``."""
+        iteration limit); the same optima. Faster as a rule from the unmoved start, more robust
+        moved: hence first the one, then the other. The previous solution itself (no second warm
+        start) for Hermite-Simpson, a free duration, or ``move_warm_start = False``."""
         z, _, _, previous = self._last
         s = self.settings
         if not self.move_warm_start or s.scheme != "trapezoidal" or s.free_time:
@@ -368,19 +394,37 @@ class CompiledCollocationProblem(C.CollocationProblem):
         lbg, ubg = (np.asarray(v, float).ravel() for v in self._nlp["nlp_bounds"](pvec))
         wv = pvec[self._idx["p_W"]]
         z_guess = self._vector(self._guess_by_name(ex, p, wv, self._lift_list), "x_", self._nz)
-        warm = bool(warm_start and self._last is not None)
-        solver, cb = self._solver(self.settings.ipopt_tol, warm, self.progress is not None)
-        args = dict(x0=z_guess, p=pvec, lbg=lbg, ubg=ubg)
-        if warm:
-            args.update(x0=self.warm_start_point(ex, p, wv), lam_g0=self._last[1], lam_x0=self._last[2])
-        if cb is not None:
-            cb.iteration, cb.lbg, cb.ubg = 0, lbg, ubg
-        t0 = time.perf_counter()
-        out = solver(**args)
-        elapsed = time.perf_counter() - t0
-        st = solver.stats()
-        status = str(st.get("return_status", "unknown"))
-        ok = bool(st.get("success", False)) and status in SUCCESS_STATUSES
+        # the starts tried in turn until one converges: the previous solution, then (if that warm start
+        # does not converge within WARM_MAX_ITER iterations) the previous solution moved to the new
+        # waypoints, then the cold start; times and iterations are the sum over the attempts
+        starts = []
+        if warm_start and self._last is not None:
+            starts.append(("previous", self._last[0]))
+            moved = self.warm_start_point(ex, p, wv)
+            if moved is not self._last[0]:
+                starts.append(("moved", moved))
+        starts.append(("cold", z_guess))
+        elapsed, t_wall, iterations = 0.0, 0.0, 0
+        for start, x0 in starts:
+            warm = start != "cold"
+            solver, cb = self._solver(self.settings.ipopt_tol, warm, self.progress is not None)
+            args = dict(x0=x0, p=pvec, lbg=lbg, ubg=ubg)
+            if warm:
+                args.update(lam_g0=self._last[1], lam_x0=self._last[2])
+            if cb is not None:
+                cb.iteration, cb.lbg, cb.ubg = 0, lbg, ubg
+            t0 = time.perf_counter()
+            out = solver(**args)
+            elapsed += time.perf_counter() - t0
+            st = solver.stats()
+            t_wall += float(st.get("t_wall_total", 0.0))
+            iterations += int(st.get("iter_count", 0))
+            status = str(st.get("return_status", "unknown"))
+            ok = bool(st.get("success", False)) and status in SUCCESS_STATUSES
+            if ok:
+                break
+            log.debug("collocation: the %s start did not converge (%s)", start, status)
+        self.last_start = start
         z = np.asarray(out["x"], float).ravel()
         if ok:
             self._last = (z, np.asarray(out["lam_g"]).ravel(), np.asarray(out["lam_x"]).ravel(), ex)
@@ -392,7 +436,7 @@ class CompiledCollocationProblem(C.CollocationProblem):
         T = float(z[self._idx["x_T"]][0]) if self.settings.free_time else float(ex.duration_s)
         cost_initial = float(self._nlp["nlp_f"](z_guess, pvec))
         pv = self.model.p_nominal if p is None else np.asarray(p, float)
-        return self._result(status, ok, int(st.get("iter_count", -1)), elapsed, float(st.get("t_wall_total", elapsed)),
+        return self._result(status, ok, iterations, elapsed, t_wall or elapsed,
                             warm, limits, X, U, T, Xm, Um, float(out["f"]), cost_initial, pv, wv)
 
 

@@ -135,11 +135,62 @@ def test_the_moved_warm_start_meets_the_new_waypoints_and_its_lifting_rows(pair,
         np.testing.assert_allclose(X[0:2, node], point, atol=1e-12)
     if not ex.cyclic:
         np.testing.assert_allclose(X[2:4, [0, -1]], 0.0, atol=1e-12)
-    # g of the symbolic problem (the same variables and rows; the compiled library's nlp_g is not
-    # called from Python: casadi's own evaluation of its OpenMP map crashes when it is freed)
+    # g of the symbolic problem: the same variables and rows, evaluated independently of the library
     g = np.asarray(ca.Function("g", [base.opti.x, base.opti.p], [base.opti.g])(z, pvec)).ravel()
     n_lift = len(problem._sy) * (N + 1)
     assert np.max(np.abs(g[-n_lift:])) < 1e-9
     assert np.max(np.abs(z - problem._last[0])) > 1e-3  # it did move
     problem.move_warm_start = False
     np.testing.assert_array_equal(problem.warm_start_point(new, None, pvec[problem._idx["p_W"]]), problem._last[0])
+
+
+def test_a_warm_start_that_does_not_converge_gives_way_to_the_next(pair, model, platform, monkeypatch):
+    """A warm re-solve tries the previous solution, then the moved one, then the cold start: with
+    the warm starts' iteration cap at 1 neither converges, the cold start does, and the result is
+    the cold solve's optimum with the iterations of all three attempts."""
+    kind, ex, base, fast, rb, rf = pair
+    pts = ex.points.copy()
+    pts[-1] = pts[-1] if kind == "cycle" else (math.radians(15), math.radians(5))
+    pts[1:-1] *= 0.8
+    new = ex.with_points(pts)
+    cold = CC.CompiledCollocationProblem(model, platform, ex, fast.settings).solve(new, weights=W)
+    normal = CC.CompiledCollocationProblem(model, platform, ex, fast.settings)
+    normal.solve(ex, weights=W)
+    assert normal.solve(new, weights=W).success and normal.last_start == "previous"
+    monkeypatch.setattr(CC, "WARM_MAX_ITER", 1)
+    capped = CC.CompiledCollocationProblem(model, platform, ex, fast.settings)
+    capped.solve(ex, weights=W)
+    r = capped.solve(new, weights=W)
+    assert r.success and capped.last_start == "cold" and not r.stats["warm_start"]
+    assert r.iterations == 2 + cold.iterations
+    assert r.cost == pytest.approx(cold.cost, rel=1e-9)
+
+
+def test_freeing_solved_problems_does_not_crash_the_process(tmp_path):
+    """A cold and a warm solve, the library's nlp_g called directly, then every object freed: the
+    process ends normally (the NLP library's OpenMP threads once crashed it when casadi unloaded the
+    library under them)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = """
+import gc, math, sys
+sys.path.insert(0, {tests!r})
+from optimize import collocation as C
+from optimize import collocation_compiled as CC
+from robot_interface.platform import default_platform
+from test_optimize_standins import dynamic_bowl_model
+W = {{"ATaFL": 1e-4, "mu_A": 1e-2, "mu_S": 1e-2}}
+ex = C.hold_at_end_range((0, 0), (math.radians(20), math.radians(10)), 1.5, 1.0)
+pts = ex.points.copy(); pts[-1] = (math.radians(15), math.radians(5))
+pr = CC.CompiledCollocationProblem(dynamic_bowl_model(), default_platform(), ex, C.CollocationSettings(n_intervals={n}))
+assert pr.solve(ex, weights=W).success and pr.solve(ex.with_points(pts), weights=W).success
+pvec = pr._vector(pr._parameter_values(ex, C.Limits(), W, None, ex.duration_s), "p_", pr._np)
+pr._nlp["nlp_g"](pr._last[0], pvec)
+del pr
+gc.collect()
+print("freed")
+""".format(tests=str(Path(__file__).parent), n=N)
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and "freed" in r.stdout, (r.returncode, r.stderr[-2000:])
