@@ -220,6 +220,19 @@ def compile_generated(name: str, key: str, generate: Callable[[], str], *, link:
     return _compile_source(source, lib, cc, compiler, fl, name, link)
 
 
+#: the folder holding the top-level packages (the repository, or site-packages for a wheel)
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+
+
+def source_digest(paths: Sequence[str]) -> str:
+    """SHA-256 of the package's source files ``paths`` (relative to :data:`PACKAGE_ROOT`), names
+    included: the code part of a compiled library's cache key."""
+    h = hashlib.sha256()
+    for rel in paths:
+        h.update(rel.encode() + b"\0" + (PACKAGE_ROOT / rel).read_bytes())
+    return h.hexdigest()
+
+
 #: set to 0 to build every object afresh instead of loading it from the cache (cached_object)
 OBJECT_CACHE_ENV = "ANKLEREHAB_OBJECT_CACHE"
 

@@ -54,7 +54,6 @@ def render(data: PlotData) -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-
     images = {}
 
     def keep(figure, path):
@@ -150,7 +149,10 @@ class PlotWorker:
         if self._proc.returncode != 0:
             lines = err.decode(errors="replace").strip().splitlines()
             raise RuntimeError(lines[-1] if lines else f"the plot helper exited with {self._proc.returncode}")
-        images = pickle.loads(out)
+        try:
+            images = pickle.loads(out)
+        except (pickle.UnpicklingError, EOFError, ValueError) as exc:
+            raise RuntimeError(f"the plot helper's answer is unreadable ({exc})") from None
         if not isinstance(images, dict) or not all(isinstance(v, bytes) for v in images.values()):
             raise RuntimeError("the plot helper returned no images")
         return images

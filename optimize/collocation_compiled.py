@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 
 from anklecore.errors import AnkleRehabError
+from anklecore.compiled import source_digest
 from optimize import collocation as C
 from optimize.spline_problem import SUCCESS_STATUSES, element_names
 
@@ -56,7 +57,6 @@ VARIABLES = ("Xs", "Us", "Ys", "Xms", "Ums", "Yms")
 _NODE_CODE = ("node_function_set", "_node_functions", "_scales", "_platform_functions")
 _SOURCES = ("optimize/spline_problem.py", "biomech/model.py", "biomech/ligament.py", "biomech/muscle.py",
             "biomech/kinematics.py", "robot_interface/platform.py")
-_ROOT = Path(__file__).resolve().parent.parent
 #: the NLP library evaluates its per-node functions (model, Jacobian, Hessian: ~3/4 of a solve at
 #: N = 100) with OpenMP threads (the threads: $OMP_NUM_THREADS, default every core); same results
 NLP_MAP, NLP_FLAGS = ("openmp", 2), ("-fopenmp",)
@@ -64,15 +64,6 @@ NLP_MAP, NLP_FLAGS = ("openmp", 2), ("-fopenmp",)
 #: solve of the bench's exercises takes 12-16; the unmoved start of a hold back to its first target
 #: wandered to the 300-iteration limit)
 WARM_MAX_ITER = 60
-
-
-def source_digest(paths) -> str:
-    """SHA-256 of the package's source files ``paths`` (relative to the repository root), names
-    included: part of a compiled library's key."""
-    h = hashlib.sha256()
-    for rel in paths:
-        h.update(rel.encode() + b"\0" + (_ROOT / rel).read_bytes())
-    return h.hexdigest()
 
 
 def _source_hash() -> str:
@@ -135,8 +126,8 @@ def nlp_key(model, platform, exercise: C.Exercise, settings: C.CollocationSettin
     _, lmin, lmax = C._platform_functions(platform)
     structure = (len(exercise.waypoints), tuple(w[0] for w in exercise.waypoints), exercise.cyclic,
                  exercise.hold_fraction)
-    return hashlib.sha256("\0".join([node_key(model, platform, settings), (_ROOT / "optimize/collocation_compiled.py")
-                                     .read_text(), (_ROOT / "optimize/collocation.py").read_text(), repr(structure), repr(settings),
+    code = source_digest(("optimize/collocation_compiled.py", "optimize/collocation.py"))
+    return hashlib.sha256("\0".join([node_key(model, platform, settings), code, repr(structure), repr(settings),
                                      np.asarray(lmin, float).tobytes().hex(), np.asarray(lmax, float).tobytes().hex()])
                           .encode()).hexdigest()
 
@@ -343,10 +334,10 @@ class CompiledCollocationProblem(C.CollocationProblem):
 
     def warm_start_point(self, exercise: C.Exercise, p, wv) -> np.ndarray:
         """The second start of a warm re-solve for ``exercise`` (the first is the previous solution
-        as it is): the previous solution moved to the new waypoints. Its q, q̇, q̈ change by the difference of the two exercises'
-        minimum-jerk guesses (exact at the waypoints), the forces by what that change of motion
-        needs (``forces_for``), the ligament states stay, and the lifted outputs are re-evaluated so
-        that the lifting rows hold. Measured on the default model, N = 100, new target / back /
+        as it is): the previous solution moved to the new waypoints. Its q, q̇, q̈ change by the
+        difference of the two exercises' minimum-jerk guesses (exact at the waypoints), the forces
+        by what that change of motion needs (``forces_for``), the ligament states stay, and the
+        lifted outputs are re-evaluated so that the lifting rows hold. Measured on the default model, N = 100, new target / back /
         new target (``python -m bench optimize``'s exercises), Ipopt iterations moved against the
         previous solution as it is: point to point 7/6/7 against 5/6/5, cycle 4/6/4 against 6/6/6,
         hold 6/5/6 against 6/300/6 (the unmoved start back to the first target ran into the
@@ -397,16 +388,18 @@ class CompiledCollocationProblem(C.CollocationProblem):
         # the starts tried in turn until one converges: the previous solution, then (if that warm start
         # does not converge within WARM_MAX_ITER iterations) the previous solution moved to the new
         # waypoints, then the cold start; times and iterations are the sum over the attempts
-        starts = []
-        if warm_start and self._last is not None:
-            starts.append(("previous", self._last[0]))
-            moved = self.warm_start_point(ex, p, wv)
-            if moved is not self._last[0]:
-                starts.append(("moved", moved))
-        starts.append(("cold", z_guess))
+        starts = ["previous", "moved", "cold"] if warm_start and self._last is not None else ["cold"]
         elapsed, t_wall, iterations = 0.0, 0.0, 0
-        for start, x0 in starts:
+        for start in starts:
             warm = start != "cold"
+            if start == "previous":
+                x0 = self._last[0]
+            elif start == "moved":  # built only when the previous solution did not converge
+                x0 = self.warm_start_point(ex, p, wv)
+                if x0 is self._last[0]:  # not moved (see warm_start_point): already tried
+                    continue
+            else:
+                x0 = z_guess
             solver, cb = self._solver(self.settings.ipopt_tol, warm, self.progress is not None)
             args = dict(x0=x0, p=pvec, lbg=lbg, ubg=ubg)
             if warm:

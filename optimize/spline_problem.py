@@ -304,7 +304,7 @@ _INTEGRAND_CODEGEN = {"avoid_stack": True}
 
 
 def _integrand_source(model, which: str):
-    """(name, C source) of the compiled integrand ``which``: "point" (``integrand_function`` with the
+    """The C source of the compiled integrand ``which``: "point" (``integrand_function`` with the
     IFT reverse) or "value_grad" (``integrand_value_and_gradient``)."""
     from anklecore.compiled import generate_source
 
@@ -322,8 +322,7 @@ def compiled_integrand(model, which: str, cache_dir=None, cached_only: bool = Fa
     builds no symbolic expression (building the fused gradient's SX took ~1.3 s of a plan).
     Stand-in models without a data hash are keyed by their built function. Raises
     ``anklecore.compiled.NotCompiledYet`` (cached_only) or ``CompileError`` (no working compiler)."""
-    from anklecore.compiled import compile_generated
-    from optimize.collocation_compiled import source_digest
+    from anklecore.compiled import compile_generated, source_digest
 
     name = {"point": "path_cost_integrand", "value_grad": "path_cost_value_grad"}[which]
     identity = getattr(model, "data_hash", "") or (

@@ -228,7 +228,7 @@ def resample(t_knots: ArrayLike, q_knots: ArrayLike, qdot_knots: ArrayLike,
 def cubic_hermite(t_knots: np.ndarray, y: np.ndarray, dy: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Value and first derivative at ``t`` of the piecewise cubic Hermite interpolant of values ``y``
     and slopes ``dy`` (rows) at increasing ``t_knots``; ``t`` inside the knots' span. The same
-    numbers as scipy's CubicHermiteSpline (tests/test_plans.py compares them), without importing
+    numbers as scipy's CubicHermiteSpline (tests/test_plan.py compares them), without importing
     scipy.interpolate (~0.4 s of the plan command's start)."""
     k = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(t_knots) - 2)
     h = (t_knots[k + 1] - t_knots[k])[:, None]

@@ -5,7 +5,6 @@ import contextlib
 import dataclasses
 import logging
 import math
-import pickle
 from pathlib import Path
 
 import click
@@ -139,7 +138,7 @@ def _plots(out: Path, problem, result, start, end, weights, worker=None):
     if worker is not None and worker.sent:
         try:
             return plan_plots.write(worker.images())
-        except (OSError, RuntimeError, ValueError, EOFError, pickle.UnpicklingError) as exc:
+        except (OSError, RuntimeError) as exc:
             log.debug("plot helper: %s; drawing in this process", exc)
     return plan_plots.write(plan_plots.render(_plot_data(out, problem, result, start, end, weights)))
 
@@ -347,52 +346,44 @@ def register(group) -> None:
         # the spline's figures are rendered by a helper process; started first, its matplotlib import
         # overlaps the model's loading and the solve
         with _plot_worker(method == "spline") as worker:
-            summary = _plan_command(from_, to, method, exercise, via, amplitude, hold_s, periodic, segments, duration,
-                                    weights, limits_file, scheme, intervals, free_time, symbolic, compile_, out,
-                                    knee_deg, model_file, as_json, worker)
+            from optimize.collocation import CYCLE_KINDS
+
+            from anklecore.io import check_output_file
+
+            check_knee(knee_deg)
+            if duration is not None and hold_s is not None and duration + hold_s > PLAN_DURATION_MAX_S:
+                raise AnkleRehabError(f"--duration + --hold = {duration + hold_s:g} s: a plan lasts at most "
+                                      f"{PLAN_DURATION_MAX_S:g} s (plans.format.PLAN_DURATION_MAX_S)")
+            check_output_file(out, "plan file (--out)")
+
+            cyclic = exercise in CYCLE_KINDS
+            if cyclic and to is not None:
+                raise AnkleRehabError(f"--to is not used by the cyclic exercise {exercise} (it runs about --from)")
+            start = _pair(from_, "--from")
+            # default: inside the robot's workspace (the thesis's Table 6.3 target, 40,25, is not: foot X 47.8 deg)
+            end = start if cyclic else _pair("20,10" if to is None else to, "--to")
+            if duration is not None and not (math.isfinite(duration) and duration > 0):
+                raise AnkleRehabError(f"--duration = {duration}: must be positive")
+            if segments < 2:
+                raise AnkleRehabError(f"--segments = {segments}: must be at least 2")
+            if intervals is not None and intervals < 4:
+                raise AnkleRehabError(f"--intervals = {intervals}: must be at least 4")
+            via_points = _points(via, "--via") if via is not None else None
+            amplitude_rad = _pair(amplitude, "--amplitude") if amplitude is not None else None
+            weight_map = _load_weights(weights)
+            model = model_from_options("right", knee_deg, model_file)
+            limits = _load_limits(limits_file, model) if limits_file is not None else None
+            summary = run_plan(start, end, method, segments, duration, weight_map, out, model=model,
+                               exercise=exercise, via=via_points, amplitude=amplitude_rad,
+                               hold_s=hold_s, limits=limits, scheme=scheme, intervals=intervals, free_time=free_time,
+                               periodic=periodic, model_file=model_file, progress=not as_json,
+                               compiled=not symbolic, build_compiled=compile_, plot_worker=worker)
         if as_json:
             from anklerehab.output import emit_json
             emit_json(summary)
         else:
             click.echo(f"{summary['status']}: cost {summary['cost_initial']} -> {summary['cost_final']}, "
                        f"{summary['iterations']} iterations, {summary['solve_time_s']:.3f} s; plan {out}")
-
-    def _plan_command(from_, to, method, exercise, via, amplitude, hold_s, periodic, segments, duration, weights,
-                      limits_file, scheme, intervals, free_time, symbolic, compile_, out, knee_deg, model_file, as_json,
-                      worker):
-        from optimize.collocation import CYCLE_KINDS
-
-        from anklecore.io import check_output_file
-
-        check_knee(knee_deg)
-        if duration is not None and hold_s is not None and duration + hold_s > PLAN_DURATION_MAX_S:
-            raise AnkleRehabError(f"--duration + --hold = {duration + hold_s:g} s: a plan lasts at most "
-                                  f"{PLAN_DURATION_MAX_S:g} s (plans.format.PLAN_DURATION_MAX_S)")
-        check_output_file(out, "plan file (--out)")
-
-        cyclic = exercise in CYCLE_KINDS
-        if cyclic and to is not None:
-            raise AnkleRehabError(f"--to is not used by the cyclic exercise {exercise} (it runs about --from)")
-        start = _pair(from_, "--from")
-        # default: inside the robot's workspace (the thesis's Table 6.3 target, 40,25, is not: foot X 47.8 deg)
-        end = start if cyclic else _pair("20,10" if to is None else to, "--to")
-        if duration is not None and not (math.isfinite(duration) and duration > 0):
-            raise AnkleRehabError(f"--duration = {duration}: must be positive")
-        if segments < 2:
-            raise AnkleRehabError(f"--segments = {segments}: must be at least 2")
-        if intervals is not None and intervals < 4:
-            raise AnkleRehabError(f"--intervals = {intervals}: must be at least 4")
-        via_points = _points(via, "--via") if via is not None else None
-        amplitude_rad = _pair(amplitude, "--amplitude") if amplitude is not None else None
-        weight_map = _load_weights(weights)
-        model = model_from_options("right", knee_deg, model_file)
-        limits = _load_limits(limits_file, model) if limits_file is not None else None
-        summary = run_plan(start, end, method, segments, duration, weight_map, out, model=model,
-                           exercise=exercise, via=via_points, amplitude=amplitude_rad,
-                           hold_s=hold_s, limits=limits, scheme=scheme, intervals=intervals, free_time=free_time,
-                           periodic=periodic, model_file=model_file, progress=not as_json,
-                           compiled=not symbolic, build_compiled=compile_, plot_worker=worker)
-        return summary
 
     @group.command("export")
     @click.argument("plan_file", type=click.Path(dir_okay=False))
